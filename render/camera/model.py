@@ -1,0 +1,270 @@
+"""The camera a frame is rendered with, derived from the ``[camera]`` config.
+
+Intrinsics come from one of three groups of keys:
+
+* ``fx`` [, ``fy``, ``cx``, ``cy``, ``skew``]: taken as they are (``fy``
+  defaults to ``fx``, the principal point to the image centre
+  ``((W-1)/2, (H-1)/2)``);
+* ``focal_length_mm`` + ``sensor_width_mm`` (or ``[sensor] pixel_pitch_um``):
+  square pixels of pitch ``p``; ``fx = f / p`` for a pinhole, and for a thin
+  lens ``fx = s_i / p`` with ``s_i = f s_o / (s_o - f)``, the magnification a
+  focused lens really has;
+* ``fov_deg``: horizontal field of view across the full width,
+  ``fx = (W/2) / tan(fov/2)``.
+
+Orthographic cameras take ``metres_per_pixel`` instead; their ``K`` is the
+affine ``[[1/m, 0, cx], [0, 1/m, cy], [0, 0, 1]]`` (``u = X/m + cx``).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import KeyedError
+from . import thin_lens
+from .distortion import inverse_error_px, is_identity
+from .extrinsics import camera_centre, check_rotation, look_at
+
+#: the inverse distortion must reproduce every pixel to this accuracy
+MAX_UNDISTORT_ERROR_PX = 1e-3
+
+
+@dataclass
+class CameraModel:
+    """Everything the renderer and the metadata need to know of the camera.
+
+    Attributes
+    ----------
+    model : {"pinhole", "thin_lens", "orthographic"}
+    width, height : int
+        Pixels.
+    K : (3, 3) ndarray
+        Intrinsics in pixels (OpenCV); for a thin lens the focused one.
+    dist : (8,) ndarray
+        ``(k1, k2, p1, p2, k3, k4, k5, k6)``.
+    R, t : (3, 3), (3,) ndarray
+        World to camera, OpenCV axes, metres.
+    focal_length_m, f_number, focus_distance_m : float or None
+        Lens; ``None`` where not given.
+    metres_per_pixel : float or None
+        Orthographic scale.
+    pixel_pitch_m : float or None
+        Known when intrinsics came from a physical focal length and sensor.
+    linear_velocity_mps, angular_velocity_radps : (3,) ndarray
+        Constant camera motion during the frame, world frame.
+    """
+
+    model: str
+    width: int
+    height: int
+    K: np.ndarray
+    dist: np.ndarray
+    R: np.ndarray
+    t: np.ndarray
+    focal_length_m: float | None = None
+    f_number: float | None = None
+    focus_distance_m: float | None = None
+    metres_per_pixel: float | None = None
+    pixel_pitch_m: float | None = None
+    linear_velocity_mps: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    angular_velocity_radps: np.ndarray = field(default_factory=lambda: np.zeros(3))
+
+    @property
+    def fx(self) -> float:
+        return float(self.K[0, 0])
+
+    @property
+    def fy(self) -> float:
+        return float(self.K[1, 1])
+
+    @property
+    def centre(self) -> np.ndarray:
+        """Camera centre in world coordinates (metres)."""
+        return camera_centre(self.R, self.t)
+
+    @property
+    def aperture_diameter_m(self) -> float:
+        """``f / N`` for a thin lens, 0 otherwise."""
+        if self.model != "thin_lens":
+            return 0.0
+        return thin_lens.aperture_diameter(self.focal_length_m, self.f_number)
+
+    @property
+    def has_distortion(self) -> bool:
+        return not is_identity(self.dist)
+
+    @property
+    def has_motion(self) -> bool:
+        return bool(np.any(self.linear_velocity_mps) or np.any(self.angular_velocity_radps))
+
+    def fov_deg(self) -> tuple[float, float]:
+        """Horizontal and vertical field of view across the pixel edges (degrees, undistorted)."""
+        fx, cx, fy, cy = self.K[0, 0], self.K[0, 2], self.K[1, 1], self.K[1, 2]
+        h = math.atan((cx + 0.5) / fx) + math.atan((self.width - 0.5 - cx) / fx)
+        v = math.atan((cy + 0.5) / fy) + math.atan((self.height - 0.5 - cy) / fy)
+        return math.degrees(h), math.degrees(v)
+
+    def dist_opencv(self) -> list[float]:
+        """Coefficients in OpenCV order: 5 of them, or 8 with rational terms."""
+        n = 8 if np.any(self.dist[5:]) else 5
+        return [float(c) for c in self.dist[:n]]
+
+    def lens_json(self) -> dict | None:
+        if self.model != "thin_lens":
+            return None
+        f, N, s_o = self.focal_length_m, self.f_number, self.focus_distance_m
+        return {
+            "focal_length_mm": f * 1e3,
+            "f_number": N,
+            "focus_distance_m": s_o,
+            "aperture_diameter_mm": self.aperture_diameter_m * 1e3,
+            "image_distance_mm": thin_lens.image_distance(f, s_o) * 1e3,
+        }
+
+    def to_json(self) -> dict:
+        out = {
+            "model": self.model,
+            "width": self.width,
+            "height": self.height,
+            "K": self.K.tolist(),
+            "dist": self.dist_opencv(),
+            "R": self.R.tolist(),
+            "t": self.t.tolist(),
+            "lens": self.lens_json(),
+        }
+        if self.metres_per_pixel is not None:
+            out["metres_per_pixel"] = self.metres_per_pixel
+        if self.has_motion:
+            out["motion"] = {
+                "linear_velocity_mps": self.linear_velocity_mps.tolist(),
+                "angular_velocity_dps": np.degrees(self.angular_velocity_radps).tolist(),
+            }
+        return out
+
+
+def _lens(cam):
+    """Focal length (m), f-number and focus distance of a thin-lens config."""
+    if cam.model != "thin_lens":
+        if cam.lens is not None:
+            raise KeyedError("camera.lens", f"only the thin_lens model has a lens (model is {cam.model!r})")
+        return None, None, None
+    if cam.lens is None:
+        raise KeyedError("camera.lens", "a thin_lens camera needs [camera.lens] with f_number and focus_distance_m")
+    f_mm = cam.lens.focal_length_mm
+    if f_mm is not None and cam.focal_length_mm is not None and abs(f_mm - cam.focal_length_mm) > 1e-9 * f_mm:
+        raise KeyedError("camera.lens.focal_length_mm", f"disagrees with camera.focal_length_mm ({f_mm} vs {cam.focal_length_mm})")
+    f_mm = f_mm if f_mm is not None else cam.focal_length_mm
+    if f_mm is None:
+        raise KeyedError("camera.lens.focal_length_mm", "required for a thin lens (the aperture diameter is f / N)")
+    f = f_mm * 1e-3
+    s_o = cam.lens.focus_distance_m
+    if s_o <= f:
+        raise KeyedError("camera.lens.focus_distance_m", f"must be beyond the focal length {f_mm} mm (got {s_o} m): nothing can be in focus")
+    return f, cam.lens.f_number, s_o
+
+
+def _intrinsics(cam, sensor, f, s_o):
+    """K (3x3) and the pixel pitch (m, or None) from the config's intrinsics group."""
+    W, H = cam.width, cam.height
+    groups = [g for g, present in (
+        ("fx", cam.fx is not None),
+        ("focal_length_mm", cam.focal_length_mm is not None and cam.model != "thin_lens" or cam.sensor_width_mm is not None),
+        ("fov_deg", cam.fov_deg is not None),
+        ("metres_per_pixel", cam.metres_per_pixel is not None),
+    ) if present]
+    if cam.fy is not None and cam.fx is None:
+        raise KeyedError("camera.fy", "needs camera.fx")
+    if cam.model == "orthographic":
+        if groups != ["metres_per_pixel"]:
+            raise KeyedError("camera.metres_per_pixel", "an orthographic camera takes metres_per_pixel (and optionally cx, cy) instead of fx, focal length or fov")
+        m = cam.metres_per_pixel
+        fx = fy = 1.0 / m
+        skew, pitch = 0.0, None
+    else:
+        if "metres_per_pixel" in groups:
+            raise KeyedError("camera.metres_per_pixel", "only for the orthographic model")
+        if not groups and cam.model == "thin_lens" and cam.focal_length_mm is not None:
+            groups = ["focal_length_mm"]
+        if len(groups) != 1:
+            what = "none" if not groups else " and ".join(groups)
+            raise KeyedError("camera", f"give exactly one set of intrinsics: fx [fy cx cy skew], focal_length_mm + sensor_width_mm, or fov_deg (got {what})")
+        skew, pitch = cam.skew, None
+        if groups == ["fx"]:
+            fx = cam.fx
+            fy = cam.fy if cam.fy is not None else fx
+        elif groups == ["fov_deg"]:
+            fx = fy = (W / 2.0) / math.tan(math.radians(cam.fov_deg) / 2.0)
+        else:
+            f_mm = cam.focal_length_mm if cam.focal_length_mm is not None else (f * 1e3 if f else None)
+            if f_mm is None:
+                raise KeyedError("camera.focal_length_mm", "required with camera.sensor_width_mm")
+            pitch_sensor = sensor.pixel_pitch_um * 1e-6 if sensor is not None else None
+            if cam.sensor_width_mm is not None:
+                pitch = cam.sensor_width_mm * 1e-3 / W
+                if pitch_sensor is not None and abs(pitch - pitch_sensor) > 1e-3 * pitch_sensor:
+                    raise KeyedError("camera.sensor_width_mm", f"disagrees with sensor.pixel_pitch_um x width ({cam.sensor_width_mm} mm vs {pitch_sensor * W * 1e3:.6g} mm)")
+            elif pitch_sensor is not None:
+                pitch = pitch_sensor
+            else:
+                raise KeyedError("camera.sensor_width_mm", "required with camera.focal_length_mm (or give [sensor] pixel_pitch_um)")
+            if pitch < 1e-7:
+                raise KeyedError("camera.sensor_width_mm", f"gives a pixel pitch of {pitch * 1e6:.3g} um, below the wavelength of light")
+            image_dist = thin_lens.image_distance(f_mm * 1e-3, s_o) if cam.model == "thin_lens" else f_mm * 1e-3
+            fx = fy = image_dist / pitch
+    cx = cam.cx if cam.cx is not None else (W - 1) / 2.0
+    cy = cam.cy if cam.cy is not None else (H - 1) / 2.0
+    K = np.array([[fx, skew, cx], [0.0, fy, cy], [0.0, 0.0, 1.0]])
+    return K, pitch
+
+
+def _extrinsics(cam):
+    has_la = cam.position is not None or cam.look_at is not None or cam.up is not None
+    has_rt = cam.R is not None or cam.t is not None
+    if has_la and has_rt:
+        raise KeyedError("camera", "give either position + look_at [+ up] or R + t, not both")
+    if has_rt:
+        if cam.R is None or cam.t is None:
+            raise KeyedError("camera.R" if cam.R is None else "camera.t", "R and t go together")
+        check_rotation(cam.R)
+        return np.array(cam.R, float), np.array(cam.t, float)
+    if cam.position is None or cam.look_at is None:
+        raise KeyedError("camera.position" if cam.position is None else "camera.look_at", "required: the pose is position + look_at [+ up] or R + t")
+    return look_at(cam.position, cam.look_at, cam.up if cam.up is not None else (0.0, 1.0, 0.0))
+
+
+def camera_from_config(cfg) -> CameraModel:
+    """Derive the :class:`CameraModel` of a validated :class:`render.config.Config`.
+
+    Raises
+    ------
+    KeyedError
+        For impossible or ambiguous optics, naming the dotted key.
+    """
+    cam = cfg.camera
+    if cam.width * cam.height > 64_000_000:
+        raise KeyedError("camera.width", f"{cam.width} x {cam.height} is over 64 Mpixel")
+    f, N, s_o = _lens(cam)
+    K, pitch = _intrinsics(cam, cfg.sensor, f, s_o)
+    R, t = _extrinsics(cam)
+    d = cam.distortion
+    dist = np.array([d.k1, d.k2, d.p1, d.p2, d.k3, d.k4, d.k5, d.k6], float)
+    if not is_identity(dist):
+        if cam.model == "orthographic":
+            raise KeyedError("camera.distortion", "lens distortion applies to perspective cameras only")
+        err = inverse_error_px(K, dist, cam.width, cam.height)
+        if not err <= MAX_UNDISTORT_ERROR_PX:
+            raise KeyedError("camera.distortion", f"cannot be inverted over the image (round-trip error {err:.3g} px; the map folds over or does not converge)")
+    lin = np.zeros(3)
+    ang = np.zeros(3)
+    if cam.motion is not None:
+        lin = np.array(cam.motion.linear_velocity_mps, float)
+        ang = np.radians(np.array(cam.motion.angular_velocity_dps, float))
+    return CameraModel(
+        model=cam.model, width=cam.width, height=cam.height, K=K, dist=dist, R=R, t=t,
+        focal_length_m=f, f_number=N, focus_distance_m=s_o,
+        metres_per_pixel=cam.metres_per_pixel, pixel_pitch_m=pitch,
+        linear_velocity_mps=lin, angular_velocity_radps=ang,
+    )

@@ -1,0 +1,63 @@
+"""The derived optics that ``render check`` prints."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from . import thin_lens
+
+
+def optics(cam) -> dict:
+    """Derived optics of a :class:`~render.camera.model.CameraModel`.
+
+    For a thin lens the circle of confusion is one pixel: its size on the
+    sensor is the pitch ``p = s_i / fx`` (the one the image really has), and
+    near/far limits and hyperfocal distance follow the standard formulas
+    (:func:`render.camera.thin_lens.dof_limits`).
+    """
+    h, v = cam.fov_deg()
+    out = {"model": cam.model, "size_px": [cam.width, cam.height], "K": cam.K.tolist(),
+           "fov_deg": {"horizontal": h, "vertical": v}, "dist": cam.dist_opencv(),
+           "centre_m": cam.centre.tolist()}
+    if cam.model == "thin_lens":
+        f, N, s_o = cam.focal_length_m, cam.f_number, cam.focus_distance_m
+        s_i = thin_lens.image_distance(f, s_o)
+        coc = s_i / cam.fx
+        near, far = thin_lens.dof_limits(f, N, s_o, coc)
+        out["lens"] = {
+            "focal_length_mm": f * 1e3, "f_number": N, "focus_distance_m": s_o,
+            "aperture_diameter_mm": thin_lens.aperture_diameter(f, N) * 1e3,
+            "image_distance_mm": s_i * 1e3, "coc_um": coc * 1e6,
+            "hyperfocal_m": thin_lens.hyperfocal_distance(f, N, coc),
+            "near_m": near, "far_m": far,
+        }
+    return out
+
+
+def describe(loaded) -> str:
+    """Human-readable report of a loaded config's camera."""
+    cam = loaded.camera
+    o = optics(cam)
+    K = np.asarray(o["K"])
+    lines = [
+        f"{loaded.path}: ok",
+        f"camera       {cam.model}, {cam.width} x {cam.height} px",
+        f"K            fx {K[0, 0]:.4f}  fy {K[1, 1]:.4f}  cx {K[0, 2]:.4f}  cy {K[1, 2]:.4f}  skew {K[0, 1]:.4g}",
+        f"fov          horizontal {o['fov_deg']['horizontal']:.3f} deg, vertical {o['fov_deg']['vertical']:.3f} deg (undistorted)",
+        f"distortion   {o['dist']}",
+        f"centre       {', '.join(f'{c:.4f}' for c in o['centre_m'])} m (world)",
+    ]
+    if "lens" in o:
+        L = o["lens"]
+        far = "infinity" if L["far_m"] == float("inf") else f"{L['far_m']:.4f} m"
+        lines += [
+            f"lens         f {L['focal_length_mm']:.3f} mm, f/{L['f_number']:g}, focused at {L['focus_distance_m']:.4f} m",
+            f"aperture     {L['aperture_diameter_mm']:.4f} mm diameter",
+            f"image dist.  {L['image_distance_mm']:.4f} mm (fx = s_i / pitch, pitch {L['coc_um']:.4f} um)",
+            f"hyperfocal   {L['hyperfocal_m']:.4f} m (circle of confusion: one pixel)",
+            f"sharp from   {L['near_m']:.4f} m to {far}",
+        ]
+    if loaded.cfg.sensor is not None:
+        s = loaded.cfg.sensor
+        lines.append(f"sensor       pitch {s.pixel_pitch_um} um, exposure {s.exposure_s} s, {s.bit_depth}-bit, CFA {s.cfa}")
+    return "\n".join(lines)

@@ -1,0 +1,135 @@
+"""The ``render`` command.
+
+Exit status: 0 success, 1 runtime failure, 2 bad input (config, scene file
+or command-line flag: one line per problem, no traceback, no files).
+Progress goes to stderr; ``--quiet`` silences it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from .errors import EngineError, InputError
+
+DEFAULT_OUT = Path("outputs")
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse, but a bad flag is one line and exit status 2."""
+
+    def error(self, message):
+        raise InputError(f"{self.prog}: {message} (see --help)")
+
+
+def _build_parser() -> argparse.ArgumentParser:
+    p = _Parser(prog="render", description="A physically based camera simulator on Mitsuba 3.")
+    sub = p.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    sub.required = True
+
+    def common(sp, out=True):
+        sp.add_argument("config", metavar="CONFIG", help="TOML config file (see configs/ and the README)")
+        if out:
+            sp.add_argument("--out", metavar="DIR", type=Path,
+                            help="folder the files go into (default: outputs/<name>/, name = the config's name or file stem)")
+        sp.add_argument("--quiet", action="store_true", help="no progress or summary on stderr")
+
+    sp = sub.add_parser("image", help="render one frame", description="Render one frame: EXR (radiance and ground truth), PNG, raw TIFF/DNG and JSON metadata.")
+    common(sp)
+    sp.add_argument("--spp", type=int, metavar="N", help="samples per pixel (overrides render.spp)")
+    sp.add_argument("--seed", type=int, metavar="N", help="root seed (overrides seed)")
+
+    sp = sub.add_parser("check", help="validate a config and print the derived optics",
+                        description="Validate CONFIG (and its scene) without rendering; print K, fields of view and, for a thin lens, aperture, image distance, hyperfocal distance and depth of field for a circle of confusion of one pixel.")
+    common(sp, out=False)
+    return p
+
+
+def _out_dir(args, loaded) -> Path:
+    return args.out if args.out is not None else DEFAULT_OUT / loaded.name
+
+
+def cmd_image(args) -> int:
+    from .config import load_config
+
+    overrides = {}
+    if args.spp is not None:
+        overrides["render.spp"] = args.spp
+    if args.seed is not None:
+        overrides["seed"] = args.seed
+    loaded = load_config(args.config, overrides)
+    out = _out_dir(args, loaded)
+    from .frame import render_frame
+
+    bar = _progress(args.quiet, loaded.cfg.render.spp)
+    try:
+        result = render_frame(loaded, out, progress=bar.update if bar else None)
+    finally:
+        if bar:
+            bar.close()
+    if not args.quiet:
+        t = result["timings_s"]
+        parts = ", ".join(f"{k} {v:.2f}s" for k, v in t.items())
+        print(f"render: wrote {len(result['files'])} files to {out}/ ({parts})", file=sys.stderr)
+    return 0
+
+
+class _Bar:
+    """A tqdm bar over samples per pixel, shown only for multi-pass renders."""
+
+    def __init__(self, total):
+        self.total, self.bar, self.last = total, None, 0
+
+    def update(self, done, total):
+        if self.bar is None:
+            if done >= total:
+                return
+            from tqdm import tqdm
+
+            self.bar = tqdm(total=total, unit="spp", desc="render", file=sys.stderr, leave=False)
+        self.bar.update(done - self.last)
+        self.last = done
+
+    def close(self):
+        if self.bar is not None:
+            self.bar.close()
+
+
+def _progress(quiet, total):
+    return None if quiet else _Bar(total)
+
+
+def cmd_check(args) -> int:
+    from .config import load_config
+    from .camera.report import describe
+
+    loaded = load_config(args.config)
+    print(describe(loaded))
+    return 0
+
+
+COMMANDS = {"image": cmd_image, "check": cmd_check}
+
+
+def main(argv=None) -> int:
+    try:
+        args = _build_parser().parse_args(argv)
+        return COMMANDS[args.command](args)
+    except InputError as e:
+        for line in e.lines:
+            print(line, file=sys.stderr)
+        return 2
+    except EngineError as e:
+        print(f"render: {e}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print("render: interrupted", file=sys.stderr)
+        return 130
+    except Exception as e:  # a bug or an environment failure: one line, exit 1
+        print(f"render: runtime failure: {type(e).__name__}: {e}", file=sys.stderr)
+        return 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

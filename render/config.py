@@ -1,0 +1,380 @@
+"""Config files: TOML, validated with pydantic, unknown keys rejected.
+
+The keys are the contract of ``DESIGN.md``; this module adds a few that the
+design leaves open (documented in the README). :func:`load_config` reads a
+file, validates every key, resolves relative paths against the config file's
+folder, derives the camera (so that physically impossible optics are refused
+here, not in the renderer) and loads the scene description. Every problem is
+reported as one line ``file: dotted.key: message`` in a
+:class:`~render.errors.ConfigError`.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import re
+import tomllib
+from pathlib import Path
+from typing import Annotated, Any, Literal, Optional, Union
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+
+from .errors import ConfigError, InputError, KeyedError
+
+MAX_SIDE_PX = 16384
+MAX_PIXELS = 64_000_000
+
+PositiveFloat = Annotated[float, Field(gt=0)]
+NonNegFloat = Annotated[float, Field(ge=0)]
+Vec3 = Annotated[list[float], Field(min_length=3, max_length=3)]
+Mat3 = Annotated[list[Vec3], Field(min_length=3, max_length=3)]
+
+
+class Strict(BaseModel):
+    """Base: unknown keys are errors, no type coercion, no NaN or infinity."""
+
+    model_config = ConfigDict(extra="forbid", strict=True, allow_inf_nan=False)
+
+
+# --------------------------------------------------------------------- scene
+class SceneCfg(Strict):
+    file: str
+    #: per-object overrides, ``[scene.objects.<name>]``: any field of the named
+    #: object in the scene file (position, rotation_deg, scale, material, ...).
+    objects: dict[str, dict[str, Any]] = {}
+
+
+# -------------------------------------------------------------------- camera
+class LensCfg(Strict):
+    f_number: PositiveFloat
+    focus_distance_m: PositiveFloat
+    focal_length_mm: Optional[PositiveFloat] = None
+
+
+class DistortionCfg(Strict):
+    k1: float = 0.0
+    k2: float = 0.0
+    p1: float = 0.0
+    p2: float = 0.0
+    k3: float = 0.0
+    k4: float = 0.0
+    k5: float = 0.0
+    k6: float = 0.0
+
+
+class MotionCfg(Strict):
+    linear_velocity_mps: Vec3 = [0.0, 0.0, 0.0]
+    angular_velocity_dps: Vec3 = [0.0, 0.0, 0.0]
+
+
+class CameraCfg(Strict):
+    model: Literal["pinhole", "thin_lens", "orthographic"] = "pinhole"
+    width: Annotated[int, Field(ge=1, le=MAX_SIDE_PX)] = 640
+    height: Annotated[int, Field(ge=1, le=MAX_SIDE_PX)] = 480
+    # intrinsics, one of three groups (see render.camera.intrinsics)
+    fx: Optional[PositiveFloat] = None
+    fy: Optional[PositiveFloat] = None
+    cx: Optional[float] = None
+    cy: Optional[float] = None
+    skew: float = 0.0
+    focal_length_mm: Optional[PositiveFloat] = None
+    sensor_width_mm: Optional[PositiveFloat] = None
+    fov_deg: Optional[Annotated[float, Field(gt=0, lt=180)]] = None
+    #: orthographic only: metres on the object per pixel (square pixels)
+    metres_per_pixel: Optional[PositiveFloat] = None
+    # extrinsics: position + look_at [+ up]  or  R + t (world -> camera, OpenCV)
+    position: Optional[Vec3] = None
+    look_at: Optional[Vec3] = None
+    up: Optional[Vec3] = None
+    R: Optional[Mat3] = None
+    t: Optional[Vec3] = None
+    lens: Optional[LensCfg] = None
+    distortion: DistortionCfg = DistortionCfg()
+    motion: Optional[MotionCfg] = None
+
+
+# -------------------------------------------------------------------- render
+class RenderCfg(Strict):
+    spp: Annotated[int, Field(ge=1, le=1 << 20)] = 64
+    max_depth: Annotated[int, Field(ge=-1)] = 8
+    variant: Literal["llvm_ad_rgb", "llvm_ad_spectral"] = "llvm_ad_rgb"
+    threads: Annotated[int, Field(ge=0, le=1024)] = 0
+    #: Mitsuba sampler; stratified ones converge as spp^-0.67 (DESIGN.md)
+    sampler: Literal["multijitter", "stratified", "orthogonal", "independent"] = "multijitter"
+
+    @field_validator("max_depth")
+    @classmethod
+    def _depth(cls, v):
+        if v == 0:
+            raise ValueError("must be -1 (unbounded) or >= 1 (got 0)")
+        return v
+
+
+# -------------------------------------------------------------------- sensor
+class VignettingCfg(Strict):
+    natural: bool = True
+    #: optical vignetting: relative illumination 1 + a1 r^2 + a2 r^4 + ...,
+    #: r = distance from the principal point / half the image diagonal (px)
+    relative_illumination: list[float] = []
+
+
+class RollingShutterCfg(Strict):
+    line_time_us: NonNegFloat = 0.0
+
+
+class SensorCfg(Strict):
+    pixel_pitch_um: PositiveFloat = 3.45
+    exposure_s: Union[PositiveFloat, Literal["auto"]] = 0.01
+    #: exposure "auto": this percentile of the electrons lands at this fraction of full well
+    auto_exposure_percentile: Annotated[float, Field(gt=0, le=100)] = 99.0
+    auto_exposure_fraction: Annotated[float, Field(gt=0, le=1)] = 0.8
+    quantum_efficiency: Annotated[float, Field(gt=0, le=1)] = 0.6
+    full_well_e: PositiveFloat = 10000.0
+    read_noise_e: NonNegFloat = 2.0
+    dark_current_e_per_s: NonNegFloat = 1.0
+    prnu: Annotated[float, Field(ge=0, lt=1)] = 0.01
+    dsnu_e: NonNegFloat = 0.5
+    system_gain_dn_per_e: PositiveFloat = 0.4
+    bit_depth: Annotated[int, Field(ge=1, le=16)] = 12
+    black_level_dn: Annotated[int, Field(ge=0)] = 64
+    cfa: Literal["RGGB", "BGGR", "GRBG", "GBRG", "none"] = "RGGB"
+    fpn_seed: Annotated[int, Field(ge=0)] = 0
+    #: spectral variant: colour-science camera name or a CSV file (nm, r, g, b)
+    sensitivities: Optional[str] = None
+    vignetting: VignettingCfg = VignettingCfg()
+    rolling_shutter: RollingShutterCfg = RollingShutterCfg()
+
+
+class IspCfg(Strict):
+    demosaic: Literal["bilinear", "malvar2004", "menon2007"] = "malvar2004"
+    white_balance: Union[Literal["gray_world", "none"], Annotated[list[PositiveFloat], Field(min_length=3, max_length=3)]] = "gray_world"
+
+
+class OutputsCfg(Strict):
+    exr: bool = True
+    png: bool = True
+    raw: bool = True
+    dng: bool = False
+    metadata: bool = True
+
+
+# ------------------------------------------------------------------- dataset
+class DatasetCfg(Strict):
+    frames: Optional[Annotated[int, Field(ge=1, le=10_000_000)]] = None
+    vary: dict[str, dict[str, Any]] = {}
+    sweep: dict[str, Annotated[list[Any], Field(min_length=1)]] = {}
+
+
+class Config(Strict):
+    name: Optional[str] = None
+    seed: Annotated[int, Field(ge=0, lt=1 << 63)] = 0
+    scene: SceneCfg
+    camera: CameraCfg = CameraCfg()
+    render: RenderCfg = RenderCfg()
+    sensor: Optional[SensorCfg] = None
+    isp: IspCfg = IspCfg()
+    outputs: OutputsCfg = OutputsCfg()
+    dataset: Optional[DatasetCfg] = None
+
+    @field_validator("name")
+    @classmethod
+    def _plain_name(cls, v):
+        if v is not None and (not re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9._-]{0,127}", v) or v in (".", "..")):
+            raise ValueError(f"must be a plain folder name (letters, digits, '.', '_', '-'; got {v!r})")
+        return v
+
+
+# ------------------------------------------------------------------ loading
+def _dotted(loc) -> str:
+    out = ""
+    for part in loc:
+        if isinstance(part, int):
+            out += f"[{part}]"
+        elif part in ("function-after", "function-before") or str(part).startswith(("literal[", "union[")):
+            continue
+        else:
+            out += ("." if out else "") + str(part)
+    return out
+
+
+def _short(value, limit=60) -> str:
+    text = repr(value)
+    return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
+def _message(err) -> str:
+    kind, ctx, got = err["type"], err.get("ctx", {}), err.get("input")
+    if kind == "greater_than":
+        return f"must be > {ctx['gt']} (got {_short(got)})"
+    if kind == "greater_than_equal":
+        return f"must be >= {ctx['ge']} (got {_short(got)})"
+    if kind == "less_than":
+        return f"must be < {ctx['lt']} (got {_short(got)})"
+    if kind == "less_than_equal":
+        return f"must be <= {ctx['le']} (got {_short(got)})"
+    if kind == "extra_forbidden":
+        return "unknown key"
+    if kind == "missing":
+        return "required key is missing"
+    if kind == "finite_number":
+        return f"must be a finite number (got {_short(got)})"
+    if kind in ("too_short", "too_long"):
+        return f"{err['msg'].split(' after validation')[0].lower()} (got {_short(got)})"
+    msg = err["msg"].removeprefix("Value error, ")
+    return f"{msg[0].lower()}{msg[1:]} (got {_short(got)})" if "got" not in msg else msg
+
+
+def validation_lines(path, exc: ValidationError, prefix: str = "") -> list[str]:
+    """One ``file: key: message`` line per pydantic error (duplicates of a union folded)."""
+    lines, seen = [], set()
+    for err in exc.errors():
+        key = _dotted(err["loc"])
+        if key in seen:  # a union reports every alternative; the first says enough
+            continue
+        seen.add(key)
+        full = f"{prefix}.{key}" if prefix and key else (prefix or key)
+        lines.append(f"{path}: {full}: {_message(err)}")
+    return lines
+
+
+def set_dotted(data: dict, key: str, value) -> None:
+    """Set ``data['a']['b']['c'] = value`` for ``key = 'a.b.c'``, creating tables."""
+    parts = key.split(".")
+    node = data
+    for part in parts[:-1]:
+        nxt = node.get(part)
+        if nxt is None:
+            nxt = node[part] = {}
+        if not isinstance(nxt, dict):
+            raise KeyedError(key, f"'{part}' is not a table")
+        node = nxt
+    node[parts[-1]] = value
+
+
+def read_toml(path: Path) -> dict:
+    """Parse a TOML file; unreadable, non-UTF-8 or malformed files are an InputError."""
+    try:
+        raw = path.read_bytes()
+    except FileNotFoundError:
+        raise ConfigError(f"{path}: no such file")
+    except OSError as e:
+        raise ConfigError(f"{path}: cannot read ({e.strerror})")
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as e:
+        raise ConfigError(f"{path}: not UTF-8 text (byte {e.start})")
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as e:
+        raise ConfigError(f"{path}: invalid TOML: {e}")
+    except RecursionError:
+        raise ConfigError(f"{path}: invalid TOML: nested too deeply")
+
+
+class LoadedConfig:
+    """A validated config with everything derived from it.
+
+    Attributes
+    ----------
+    path : pathlib.Path
+        The config file.
+    cfg : Config
+        The validated keys (paths resolved).
+    raw : dict
+        The TOML as parsed (with overrides applied), for dataset variation.
+    camera : render.camera.model.CameraModel
+        Intrinsics, extrinsics, distortion and lens, in SI units.
+    scene : render.scene.description.Scene or None
+        The scene description (``None`` for a Mitsuba ``.xml`` scene).
+    """
+
+    def __init__(self, path, cfg, raw, camera, scene):
+        self.path, self.cfg, self.raw, self.camera, self.scene = path, cfg, raw, camera, scene
+
+    @property
+    def name(self) -> str:
+        return self.cfg.name or self.path.stem
+
+
+def validate_dict(path: Path, raw: dict) -> LoadedConfig:
+    """Validate an already parsed config dict (see :func:`load_config`)."""
+    from .camera.model import camera_from_config
+    from .scene.loader import load_scene
+
+    try:
+        cfg = Config.model_validate(raw)
+    except ValidationError as e:
+        raise ConfigError(validation_lines(path, e))
+    except RecursionError:
+        raise ConfigError(f"{path}: nested too deeply")
+
+    scene_path = Path(cfg.scene.file)
+    if not scene_path.is_absolute():
+        scene_path = (path.parent / scene_path).resolve()
+    cfg.scene.file = str(scene_path)
+    lines = []
+    try:
+        camera = camera_from_config(cfg)
+    except KeyedError as e:
+        lines.append(f"{path}: {e.key}: {e.message}")
+        camera = None
+    scene = None
+    if not scene_path.exists():
+        lines.append(f"{path}: scene.file: no such file '{scene_path}'")
+    elif scene_path.suffix.lower() != ".xml":
+        try:
+            scene = load_scene(scene_path, cfg.scene.objects)
+        except KeyedError as e:  # an override names a missing object or field
+            lines.append(f"{path}: scene.objects.{e.key}: {e.message}")
+        except InputError as e:
+            lines.extend(e.lines)
+    elif cfg.scene.objects:
+        lines.append(f"{path}: scene.objects: overrides need a scene in our TOML format, not Mitsuba XML")
+    if cfg.sensor is not None and camera is not None:
+        lines.extend(f"{path}: {m}" for m in _sensor_checks(cfg))
+    if lines:
+        raise ConfigError(lines)
+    return LoadedConfig(path, cfg, raw, camera, scene)
+
+
+def _sensor_checks(cfg: Config) -> list[str]:
+    s = cfg.sensor
+    out = []
+    full_scale = (1 << s.bit_depth) - 1
+    if s.black_level_dn >= full_scale:
+        out.append(f"sensor.black_level_dn: must be below the ADC's full scale {full_scale} DN for {s.bit_depth} bits (got {s.black_level_dn})")
+    if s.sensitivities is not None and cfg.render.variant != "llvm_ad_spectral":
+        out.append("sensor.sensitivities: only the llvm_ad_spectral variant uses spectral sensitivities")
+    return out
+
+
+def load_config(path, overrides: Optional[dict] = None) -> LoadedConfig:
+    """Read, validate and derive a config file.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The TOML config.
+    overrides : dict, optional
+        Dotted keys to set after parsing (the CLI's ``--spp`` and ``--seed``).
+
+    Raises
+    ------
+    ConfigError
+        With one ``file: key: message`` line per problem.
+    """
+    path = Path(path)
+    raw = read_toml(path)
+    if overrides:
+        raw = copy.deepcopy(raw)
+        for key, value in overrides.items():
+            try:
+                set_dotted(raw, key, value)
+            except KeyedError as e:
+                raise ConfigError(f"{path}: {e.key}: {e.message}")
+    return validate_dict(path, raw)
+
+
+def is_finite_number(x) -> bool:
+    return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)

@@ -1,0 +1,189 @@
+"""The camera as a Mitsuba sensor written in Python: full OpenCV model.
+
+One ray generator serves every model: pixel -> K^-1 (skew honoured) ->
+Brown-Conrady undistortion (Newton, :mod:`render.camera.distortion`, the very
+same function the numpy code uses) -> pinhole ray, thin-lens ray through a
+point of the aperture towards the plane in focus, or orthographic ray ->
+camera pose at the ray's time (constant linear and angular velocity, rolling
+shutter row delay) -> world.
+
+Mitsuba traces ``sample_ray`` into its megakernel. Every number that a frame
+may change is a ``dr.opaque`` value, so changing the pose, intrinsics,
+distortion, lens, exposure or line time never recompiles. What changes the
+structure of the program (orthographic or not, distortion on or off, thin
+lens or not, motion or rolling shutter on or off) is fixed when the scene is
+loaded.
+
+Film coordinates: Mitsuba's ``sample2`` covers the film with pixel ``i``
+spanning ``[i, i+1)``; OpenCV puts the centre of pixel 0 at 0, so
+``u = sample2.x * W - 0.5``.
+"""
+
+from __future__ import annotations
+
+import drjit as dr
+import mitsuba as mi
+import numpy as np
+
+from ..camera.distortion import undistort
+from ..camera.extrinsics import camera_centre
+
+PLUGIN = "opencv_camera"
+
+
+def _opaque(value):
+    return dr.opaque(mi.Float, float(value))
+
+
+class OpenCVCamera(mi.Sensor):
+    """Mitsuba sensor plugin ``opencv_camera``.
+
+    Structural properties (booleans, fixed for the life of the scene):
+    ``orthographic``, ``thin_lens``, ``distorted``, ``timed`` (camera motion or
+    rolling shutter: each ray gets a time within the frame). Everything else is
+    set with :meth:`configure`.
+    """
+
+    def __init__(self, props):
+        super().__init__(props)
+        self.orthographic = bool(props.get("orthographic", False))
+        self.thin_lens = bool(props.get("thin_lens", False))
+        self.distorted = bool(props.get("distorted", False))
+        self.timed = bool(props.get("timed", False))
+        size = self.film().size()
+        self.width, self.height = int(size[0]), int(size[1])
+        self._set(fx=1.0, fy=1.0, cx=0.0, cy=0.0, skew=0.0, dist=np.zeros(8), Rc2w=np.eye(3),
+                  centre=np.zeros(3), lens_radius=0.0, focus=1.0, exposure=0.0, line_time=0.0,
+                  velocity=np.zeros(3), axis=np.array([0.0, 0.0, 1.0]), omega=0.0)
+
+    # ------------------------------------------------------------ parameters
+    def _set(self, fx, fy, cx, cy, skew, dist, Rc2w, centre, lens_radius, focus, exposure, line_time,
+             velocity, axis, omega):
+        self.fx, self.fy, self.cx, self.cy, self.skew = (_opaque(v) for v in (fx, fy, cx, cy, skew))
+        self.k = [_opaque(v) for v in dist]
+        self.Rc2w = [[_opaque(Rc2w[i, j]) for j in range(3)] for i in range(3)]
+        self.centre = mi.Point3f(*(_opaque(v) for v in centre))
+        self.lens_radius, self.focus = _opaque(lens_radius), _opaque(focus)
+        self.exposure, self.line_time = _opaque(exposure), _opaque(line_time)
+        self.velocity = mi.Vector3f(*(_opaque(v) for v in velocity))
+        self.axis = mi.Vector3f(*(_opaque(v) for v in axis))
+        self.omega = _opaque(omega)
+
+    def configure(self, cam, exposure_s: float = 0.0, line_time_s: float = 0.0):
+        """Set every tunable from a :class:`render.camera.model.CameraModel`.
+
+        Parameters
+        ----------
+        cam : CameraModel
+        exposure_s : float
+            Exposure of one row (seconds); rays are spread over it when the
+            camera is ``timed``.
+        line_time_s : float
+            Rolling-shutter delay between consecutive rows (seconds).
+        """
+        K = cam.K
+        w = np.asarray(cam.angular_velocity_radps, float)
+        omega = float(np.linalg.norm(w))
+        self._set(
+            fx=K[0, 0], fy=K[1, 1], cx=K[0, 2], cy=K[1, 2], skew=K[0, 1], dist=cam.dist,
+            Rc2w=np.asarray(cam.R, float).T, centre=camera_centre(cam.R, cam.t),
+            lens_radius=cam.aperture_diameter_m / 2.0, focus=cam.focus_distance_m or 1.0,
+            exposure=exposure_s, line_time=line_time_s, velocity=cam.linear_velocity_mps,
+            axis=w / omega if omega > 0 else np.array([0.0, 0.0, 1.0]), omega=omega,
+        )
+
+    # ------------------------------------------------------------ geometry
+    def _to_world(self, v, tau):
+        """Rotate a camera-frame vector to world at time ``tau`` (seconds)."""
+        R = self.Rc2w
+        w = mi.Vector3f(
+            R[0][0] * v.x + R[0][1] * v.y + R[0][2] * v.z,
+            R[1][0] * v.x + R[1][1] * v.y + R[1][2] * v.z,
+            R[2][0] * v.x + R[2][1] * v.y + R[2][2] * v.z,
+        )
+        if self.timed:  # Rodrigues: rotation by omega * tau about the world axis
+            theta = self.omega * tau
+            s, c = dr.sincos(theta)
+            k = self.axis
+            w = w * c + dr.cross(k, w) * s + k * (dr.dot(k, w) * (1.0 - c))
+        return w
+
+    def _centre_at(self, tau):
+        if self.timed:
+            return self.centre + self.velocity * tau
+        return self.centre
+
+    def rays(self, u, v, aperture, tau):
+        """World-space rays through OpenCV pixel coordinates.
+
+        Parameters
+        ----------
+        u, v : mi.Float
+            Pixel coordinates (pixel centres are integers).
+        aperture : mi.Point2f or None
+            Point on the unit square mapped to the aperture disk; ``None`` is
+            the lens centre (the chief ray).
+        tau : mi.Float or float
+            Time since the start of the frame (seconds).
+
+        Returns
+        -------
+        origin : mi.Point3f
+        direction : mi.Vector3f
+            Unit length.
+        """
+        yd = (v - self.cy) / self.fy
+        xd = (u - self.cx - self.skew * yd) / self.fx
+        if self.orthographic:  # K is affine here: 1/fx metres per pixel
+            o_c = mi.Vector3f(xd, yd, 0.0)
+            d_c = mi.Vector3f(0.0, 0.0, 1.0)
+        else:
+            x, y = undistort(xd, yd, self.k) if self.distorted else (xd, yd)
+            if self.thin_lens and aperture is not None:
+                a = mi.warp.square_to_uniform_disk_concentric(aperture) * self.lens_radius
+                o_c = mi.Vector3f(a.x, a.y, 0.0)
+                d_c = mi.Vector3f(x * self.focus - a.x, y * self.focus - a.y, self.focus)
+            else:
+                o_c = mi.Vector3f(0.0, 0.0, 0.0)
+                d_c = mi.Vector3f(x, y, 1.0)
+        origin = self._centre_at(tau) + self._to_world(o_c, tau)
+        direction = dr.normalize(self._to_world(d_c, tau))
+        return mi.Point3f(origin), direction
+
+    def forward_axis(self, tau):
+        """World direction of the optical axis (+z) at time ``tau``."""
+        return self._to_world(mi.Vector3f(0.0, 0.0, 1.0), tau)
+
+    def row_time(self, row, fraction):
+        """Time of a ray in ``row`` at ``fraction`` (0..1) of that row's exposure."""
+        return row * self.line_time + fraction * self.exposure
+
+    # ------------------------------------------------------------ Mitsuba API
+    def sample_ray(self, time, sample1, sample2, sample3, active=True):
+        u = sample2.x * self.width - 0.5
+        v = sample2.y * self.height - 0.5
+        tau = 0.0
+        if self.timed:  # the shutter is [0, 1]: Mitsuba's time is the exposure fraction
+            tau = self.row_time(dr.floor(sample2.y * self.height), time)
+        origin, direction = self.rays(u, v, sample3, tau)
+        if mi.is_spectral:
+            wavelengths, weight = self.sample_wavelengths(dr.zeros(mi.SurfaceInteraction3f), sample1, active)
+        else:
+            wavelengths, weight = dr.zeros(mi.Color0f), mi.Spectrum(1.0)
+        return mi.Ray3f(origin, direction, time, wavelengths), weight
+
+    def sample_ray_differential(self, time, sample1, sample2, sample3, active=True):
+        ray, weight = self.sample_ray(time, sample1, sample2, sample3, active)
+        return mi.RayDifferential3f(ray), weight
+
+    def bbox(self):
+        c = self.centre
+        return mi.ScalarBoundingBox3f(mi.ScalarPoint3f(c.x[0], c.y[0], c.z[0]))
+
+    def to_string(self):
+        return f"OpenCVCamera[{self.width}x{self.height}, orthographic={self.orthographic}, thin_lens={self.thin_lens}, distorted={self.distorted}, timed={self.timed}]"
+
+
+def register():
+    """Register the plugin with Mitsuba (once per variant)."""
+    mi.register_sensor(PLUGIN, lambda props: OpenCVCamera(props))

@@ -1,0 +1,184 @@
+"""Turn a :class:`render.scene.description.Scene` (or a Mitsuba XML file) into a Mitsuba scene.
+
+Every object becomes exactly one Mitsuba shape whose id is ``obj<N>`` (N its
+1-based instance id), loaded with ``optimize=False`` so that Mitsuba does not
+merge shapes that share a BSDF: ground truth needs them apart.
+"""
+
+from __future__ import annotations
+
+import xml.etree.ElementTree as ET
+
+import mitsuba as mi
+import numpy as np
+
+from ..errors import SceneError
+
+def shape_key(instance_id: int) -> str:
+    return f"obj{instance_id}"
+
+
+def _transform(matrix) -> mi.ScalarTransform4f:
+    return mi.ScalarTransform4f(np.asarray(matrix, float).tolist())
+
+
+def _local_scale(obj) -> np.ndarray:
+    """Scale that maps Mitsuba's unit shape to the object's own size (before its transform)."""
+    if obj.shape == "sphere" or obj.shape == "disk":
+        return np.full(3, obj.radius)
+    if obj.shape == "box":
+        return np.asarray(obj.size, float) / 2.0
+    if obj.shape == "rectangle":
+        return np.array([obj.size[0] / 2.0, obj.size[1] / 2.0, 1.0])
+    if obj.shape == "chessboard":
+        w, h = obj.board_size_m()
+        return np.array([w / 2.0, h / 2.0, 1.0])
+    if obj.shape == "cylinder":
+        return np.array([obj.radius, obj.radius, obj.length])
+    return np.ones(3)
+
+
+def object_to_world(obj, time_s: float = 0.0) -> np.ndarray:
+    """4x4 matrix from Mitsuba's unit shape to the world for ``obj`` at ``time_s``."""
+    local = np.diag(np.r_[_local_scale(obj), 1.0])
+    return obj.to_world(time_s) @ local
+
+
+def _texture(tex, extent):
+    if isinstance(tex, list):
+        return {"type": "rgb", "value": [float(c) for c in tex]}
+    if tex.type == "checkerboard":
+        # Mitsuba's checkerboard has a period of 1 in uv (two squares); the
+        # object's uv square spans `extent` metres, so scale uv by extent / (2 square)
+        w, h = extent
+        return {"type": "checkerboard", "color0": {"type": "rgb", "value": tex.color0},
+                "color1": {"type": "rgb", "value": tex.color1},
+                "to_uv": mi.ScalarTransform4f().scale([w / (2 * tex.square_m), h / (2 * tex.square_m), 1.0])}
+    return {"type": "bitmap", "filename": tex.file, "raw": tex.encoding == "linear"}
+
+
+def _bsdf(mat, extent):
+    color = _texture(mat.color, extent) if mat.color is not None else None
+    if mat.type == "diffuse":
+        b = {"type": "diffuse"}
+        if color:
+            b["reflectance"] = color
+    elif mat.type == "plastic":
+        b = {"type": "plastic", "int_ior": mat.ior}
+        if color:
+            b["diffuse_reflectance"] = color
+    elif mat.type == "conductor":
+        b = {"type": "conductor", "material": mat.metal}
+    elif mat.type == "rough_conductor":
+        b = {"type": "roughconductor", "material": mat.metal, "alpha": mat.roughness, "distribution": "ggx"}
+    else:
+        b = {"type": "dielectric", "int_ior": mat.ior, "ext_ior": 1.000277}
+    return {"type": "twosided", "bsdf": b} if mat.two_sided else b
+
+
+def _object_extent(obj):
+    """Width and height (metres) that the shape's uv square spans."""
+    s = obj.scale_vector()
+    if obj.shape == "rectangle":
+        return obj.size[0] * s[0], obj.size[1] * s[1]
+    if obj.shape in ("sphere", "cylinder"):  # uv wraps the circumference and the height
+        r = obj.radius * s[0]
+        return 2 * np.pi * r, (np.pi * r if obj.shape == "sphere" else obj.length * s[2])
+    if obj.shape == "disk":
+        return 2 * obj.radius * s[0], 2 * obj.radius * s[1]
+    if obj.shape == "box":  # every face spans [0, 1] in uv
+        return obj.size[0] * s[0], obj.size[1] * s[1]
+    return 1.0, 1.0
+
+
+def _chessboard_bsdf(obj):
+    """A nearest-neighbour bitmap with one texel per square, white border."""
+    cols, rows = obj.inner_corners
+    b = obj.border_squares
+    nx, ny = cols + 1 + 2 * b, rows + 1 + 2 * b
+    j, i = np.mgrid[0:ny, 0:nx]
+    img = np.where((i + j) % 2 == 0, 0.04, 0.85).astype(np.float32)
+    inner = (i >= b) & (i < nx - b) & (j >= b) & (j < ny - b)
+    img = np.where(inner, img, 0.85).astype(np.float32)
+    rgb = np.repeat(img[:, :, None], 3, axis=2)
+    return {"type": "diffuse", "reflectance": {"type": "bitmap", "bitmap": mi.Bitmap(rgb), "filter_type": "nearest", "raw": True}}
+
+
+def _shape(obj):
+    kind = {"sphere": "sphere", "box": "cube", "rectangle": "rectangle", "disk": "disk",
+            "cylinder": "cylinder", "chessboard": "rectangle"}.get(obj.shape)
+    if obj.shape == "mesh":
+        kind = "obj" if obj.file.lower().endswith(".obj") else "ply"
+        return {"type": kind, "filename": obj.file}
+    return {"type": kind}
+
+
+def build_dict(scene) -> dict:
+    """Mitsuba dict (without sensor and integrator) for our scene description."""
+    d = {"type": "scene"}
+    for i, obj in enumerate(scene.objects, start=1):
+        shape = _shape(obj)
+        shape["to_world"] = _transform(object_to_world(obj))
+        if obj.shape == "chessboard":
+            shape["bsdf"] = _chessboard_bsdf(obj)
+        else:
+            shape["bsdf"] = _bsdf(scene.material_of(obj), _object_extent(obj))
+        if obj.emitter is not None:
+            shape["emitter"] = {"type": "area", "radiance": {"type": "rgb", "value": obj.emitter.radiance}}
+        d[shape_key(i)] = shape
+    for i, light in enumerate(scene.lights):
+        d[f"light{i}"] = _light(light)
+    return d
+
+
+def _light(light):
+    if light.type == "point":
+        return {"type": "point", "position": light.position, "intensity": {"type": "rgb", "value": light.intensity}}
+    if light.type == "spot":
+        spot = {"type": "spot", "to_world": mi.ScalarTransform4f().look_at(origin=light.position, target=light.look_at, up=_any_up(light)),
+                "intensity": {"type": "rgb", "value": light.intensity}, "cutoff_angle": light.cutoff_deg}
+        if light.beam_width_deg is not None:
+            spot["beam_width"] = light.beam_width_deg
+        return spot
+    if light.type == "directional":
+        return {"type": "directional", "direction": light.direction, "irradiance": {"type": "rgb", "value": light.irradiance}}
+    if light.type == "constant":
+        return {"type": "constant", "radiance": {"type": "rgb", "value": light.radiance}}
+    return {"type": "envmap", "filename": light.file, "scale": light.scale}
+
+
+def _any_up(light):
+    d = np.asarray(light.look_at, float) - np.asarray(light.position, float)
+    d /= np.linalg.norm(d)
+    up = np.array([0.0, 1.0, 0.0]) if abs(d[1]) < 0.9 else np.array([1.0, 0.0, 0.0])
+    return up.tolist()
+
+
+def xml_without_sensor(path) -> tuple[str, list[str]]:
+    """A Mitsuba XML scene with its sensors and integrators removed.
+
+    Top-level shapes get ids ``obj1..objN`` in file order (instance ids), so
+    that ground truth numbers them as the file lists them.
+
+    Returns
+    -------
+    xml : str
+        The scene text, to be completed with our sensor and integrator.
+    names : list of str
+        The shapes' original ids (or ``shape_<n>``) in id order.
+    """
+    try:
+        tree = ET.parse(path)
+    except ET.ParseError as e:
+        raise SceneError(f"{path}: invalid XML: {e}")
+    root = tree.getroot()
+    if root.tag != "scene":
+        raise SceneError(f"{path}: not a Mitsuba scene (root element <{root.tag}>)")
+    for tag in ("sensor", "integrator"):
+        for el in root.findall(tag):
+            root.remove(el)
+    names = []
+    for n, el in enumerate(root.findall("shape"), start=1):
+        names.append(el.get("id", f"shape_{n}"))
+        el.set("id", shape_key(n))
+    return ET.tostring(root, encoding="unicode"), names

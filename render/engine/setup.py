@@ -1,0 +1,90 @@
+"""Start Dr.Jit's LLVM backend safely and select the Mitsuba variant.
+
+Dr.Jit aborts the whole process on its first kernel when it loads libLLVM
+14, 15 or 16 on these CPUs (DESIGN.md), so before importing it we point
+``DRJIT_LIBLLVM_PATH`` at the newest libLLVM >= 17 we can find (unless the
+user set it), and after importing we check the version it really loaded.
+"""
+
+from __future__ import annotations
+
+import glob
+import os
+import re
+
+from ..errors import EngineError
+
+MIN_LLVM = 17
+_SEARCH = ("/usr/lib/*-linux-gnu/libLLVM*.so*", "/usr/lib/llvm-*/lib/libLLVM*.so*", "/usr/lib64/libLLVM*.so*", "/usr/local/lib/libLLVM*.so*")
+_started = None
+
+
+def find_llvm() -> str | None:
+    """Path of the newest libLLVM with major version >= 17, or None."""
+    best = None
+    for pattern in _SEARCH:
+        for path in glob.glob(pattern):
+            m = re.match(r"libLLVM-?\.?(?:so\.)?(\d+)", os.path.basename(path))
+            if m and int(m.group(1)) >= MIN_LLVM and (best is None or int(m.group(1)) > best[0]):
+                best = (int(m.group(1)), path)
+    return best[1] if best else None
+
+
+def start(variant: str = "llvm_ad_rgb", threads: int = 0):
+    """Import mitsuba with a usable LLVM, set the variant and the thread count.
+
+    Parameters
+    ----------
+    variant : str
+        ``llvm_ad_rgb`` or ``llvm_ad_spectral``.
+    threads : int
+        Worker threads for Dr.Jit; 0 means all cores.
+
+    Returns
+    -------
+    module
+        The ``mitsuba`` module, variant set.
+
+    Raises
+    ------
+    EngineError
+        When the LLVM that Dr.Jit loaded is missing or older than 17.
+    """
+    global _started
+    if "DRJIT_LIBLLVM_PATH" not in os.environ:
+        found = find_llvm()
+        if found:
+            os.environ["DRJIT_LIBLLVM_PATH"] = found
+    import drjit as dr
+
+    try:
+        version = dr.detail.llvm_version()
+    except Exception:  # no LLVM at all
+        version = None
+    if not version or version[0] < MIN_LLVM:
+        have = ".".join(map(str, version)) if version else "none"
+        raise EngineError(
+            f"Dr.Jit's LLVM backend needs libLLVM >= {MIN_LLVM} (found: {have}); "
+            "install Debian's libllvm19 (apt-get install libllvm19) or set DRJIT_LIBLLVM_PATH"
+        )
+    import mitsuba as mi
+
+    if _started != variant:
+        mi.set_variant(variant)
+        from .camera import register
+
+        register()
+        _started = variant
+    dr.set_thread_count(threads if threads > 0 else (os.cpu_count() or 1))
+    return mi
+
+
+def versions() -> dict:
+    """Versions of this package, Mitsuba, Dr.Jit and the LLVM in use."""
+    import drjit as dr
+    import mitsuba as mi
+
+    from .. import __version__
+
+    return {"package": __version__, "mitsuba": mi.__version__, "drjit": dr.__version__,
+            "llvm": ".".join(map(str, dr.detail.llvm_version()))}

@@ -1,0 +1,151 @@
+"""One frame from config to files: render, ground truth, sensor, ISP, outputs.
+
+:func:`render_frame` is what ``render image`` runs; datasets call
+:meth:`FrameRenderer.render` repeatedly on one loaded scene.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+
+from .engine.renderer import Renderer
+from .seeds import FrameSeeds
+
+
+class FrameRenderer:
+    """A loaded scene plus everything needed to turn renders into files.
+
+    Parameters
+    ----------
+    loaded : render.config.LoadedConfig
+        The frame config (the scene is loaded from it once).
+    timed, distorted : bool, optional
+        Keep the camera kernel's motion / distortion switches on for frames
+        that need them later (datasets).
+    """
+
+    def __init__(self, loaded, timed=None, distorted=None):
+        self.loaded = loaded
+        t0 = time.perf_counter()
+        exposure, line_time = self._shutter(loaded)
+        self.renderer = Renderer(loaded, exposure, line_time, timed=timed, distorted=distorted)
+        self.load_s = time.perf_counter() - t0
+
+    @staticmethod
+    def _shutter(loaded):
+        """Exposure and line time (s) that the camera's ray times span."""
+        s = loaded.cfg.sensor
+        if s is None:
+            return 0.0, 0.0
+        exposure = s.exposure_s if isinstance(s.exposure_s, float) else 0.0
+        return exposure, s.rolling_shutter.line_time_us * 1e-6
+
+    def render(self, loaded, out_dir, stem, frame_index=0, progress=None, extra_metadata=None) -> dict:
+        """Render ``loaded`` (same scene, any camera) and write its files.
+
+        Parameters
+        ----------
+        loaded : render.config.LoadedConfig
+            This frame's config (camera and sensor may differ from the one
+            the scene was loaded with).
+        out_dir : pathlib.Path
+            Folder for the files (created).
+        stem : str
+            File name stem.
+        frame_index : int
+            Seeds derive from ``(seed, frame_index)``.
+        progress : callable, optional
+            ``progress(done_spp, spp)`` after each render pass.
+        extra_metadata : dict, optional
+            Merged into the JSON (a dataset's sampled values).
+
+        Returns
+        -------
+        dict
+            ``files`` (name -> path), ``metadata`` and ``timings_s``.
+        """
+        cfg, cam = loaded.cfg, loaded.camera
+        timings = {}
+        seeds = FrameSeeds(cfg.seed, frame_index)
+        exposure, line_time = self._shutter(loaded)
+        self.renderer.set_camera(cam, exposure, line_time)
+
+        t0 = time.perf_counter()
+        passes = self.renderer.pass_counts(cfg.render.spp)
+        radiance = self.renderer.render_beauty(passes, seeds.mitsuba(len(passes)), progress)
+        timings["render"] = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        gt = self.renderer.ground_truth()
+        timings["ground_truth"] = time.perf_counter() - t0
+
+        meta = {
+            "camera": cam.to_json(),
+            "sensor": None,
+            "seed": cfg.seed,
+            "frame_index": frame_index,
+            "frame_seed": seeds.frame_seed,
+            "render": {"spp": sum(passes), "spp_requested": cfg.render.spp, "passes": passes, "pass_seeds": seeds.mitsuba(len(passes)),
+                       "max_depth": cfg.render.max_depth, "variant": cfg.render.variant,
+                       "sampler": cfg.render.sampler, "threads": cfg.render.threads},
+            "scene": {"file": cfg.scene.file, "objects": self.renderer.object_names},
+        }
+        from .engine.setup import versions
+
+        meta["versions"] = versions()
+        if extra_metadata:
+            meta.update(extra_metadata)
+
+        t0 = time.perf_counter()
+        display = self._display_image(loaded, radiance, seeds, meta)
+        timings["sensor_isp"] = time.perf_counter() - t0
+
+        t0 = time.perf_counter()
+        files = write_frame(Path(out_dir), stem, cfg.outputs, radiance, gt, display, meta)
+        timings["write"] = time.perf_counter() - t0
+        return {"files": files, "metadata": meta, "timings_s": timings}
+
+    def _display_image(self, loaded, radiance, seeds, meta):
+        """The 8-bit sRGB image: from the clean radiance (no [sensor] table)."""
+        from .isp.encode import srgb_8bit
+
+        return srgb_8bit(radiance)
+
+
+def write_frame(out_dir: Path, stem: str, outputs, radiance, gt, display, meta) -> dict:
+    """Write the enabled outputs of one frame, each atomically; JSON last.
+
+    The JSON holds no timings, so the same config and seed give the same files.
+    """
+    from .io.metadata import write_json
+
+    files = {}
+    if outputs.exr:
+        from .io.exr import write_exr
+
+        ch = {"R": radiance[..., 0], "G": radiance[..., 1], "B": radiance[..., 2], "Z": gt["Z"],
+              "distance.T": gt["distance"], "normal.X": gt["normal"][..., 0], "normal.Y": gt["normal"][..., 1],
+              "normal.Z": gt["normal"][..., 2], "mask.ID": gt["id"]}
+        files["exr"] = out_dir / f"{stem}.exr"
+        write_exr(files["exr"], ch)
+    if outputs.png:
+        from .io.images import write_png
+
+        files["png"] = out_dir / f"{stem}.png"
+        write_png(files["png"], display)
+    if outputs.metadata:
+        files["json"] = out_dir / f"{stem}.json"
+        meta = dict(meta, files={k: p.name for k, p in files.items()})
+        write_json(files["json"], meta)
+    return files
+
+
+def render_frame(loaded, out_dir, stem=None, progress=None) -> dict:
+    """Render one config into ``out_dir`` (see :meth:`FrameRenderer.render`)."""
+    t0 = time.perf_counter()
+    fr = FrameRenderer(loaded)
+    result = fr.render(loaded, out_dir, stem or loaded.name, 0, progress)
+    result["timings_s"] = {"load": fr.load_s, **result["timings_s"], "total": time.perf_counter() - t0}
+    return result

@@ -1,0 +1,36 @@
+"""OpenEXR files through the OpenEXR package (3.3+ API)."""
+
+from __future__ import annotations
+
+import numpy as np
+import OpenEXR
+
+from .atomic import atomic_path
+
+
+def write_exr(path, channels: dict) -> None:
+    """Write named single-channel images to one scanline EXR, atomically.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+    channels : dict of str -> ndarray (H, W)
+        float32 (or float16) and uint32 arrays; names such as ``R``, ``Z``,
+        ``normal.X``, ``mask.ID``.
+    """
+    data = {}
+    for name, arr in channels.items():
+        arr = np.ascontiguousarray(arr)
+        if arr.dtype not in (np.float32, np.float16, np.uint32):
+            arr = arr.astype(np.float32)
+        data[name] = arr
+    header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage}
+    with atomic_path(path) as tmp:
+        with OpenEXR.File(header, data) as f:
+            f.write(str(tmp))
+
+
+def read_exr(path) -> dict:
+    """All channels of an EXR as a dict of (H, W) arrays."""
+    with OpenEXR.File(str(path), separate_channels=True) as f:
+        return {name: np.array(ch.pixels) for name, ch in f.channels().items()}

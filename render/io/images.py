@@ -1,0 +1,28 @@
+"""PNG and TIFF writers (Pillow and tifffile), atomic."""
+
+from __future__ import annotations
+
+import numpy as np
+import tifffile
+from PIL import Image
+
+from .atomic import atomic_path
+
+
+def write_png(path, image: np.ndarray) -> None:
+    """Write a uint8 (H, W[, 3]) or uint16 (H, W) array as PNG."""
+    image = np.ascontiguousarray(image)
+    if image.dtype == np.uint16 and image.ndim == 2:
+        pil = Image.fromarray(image, mode="I;16")
+    elif image.dtype == np.uint8:
+        pil = Image.fromarray(image)
+    else:
+        raise ValueError(f"PNG takes uint8 images or uint16 greyscale (got {image.dtype}, {image.shape})")
+    with atomic_path(path) as tmp:
+        pil.save(tmp, format="PNG")
+
+
+def write_tiff(path, image: np.ndarray, description: str | None = None) -> None:
+    """Write an array as an uncompressed TIFF (e.g. the uint16 raw mosaic)."""
+    with atomic_path(path) as tmp:
+        tifffile.imwrite(tmp, np.ascontiguousarray(image), description=description, metadata=None)

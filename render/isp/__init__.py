@@ -1,0 +1,1 @@
+"""The image pipeline: raw DN to display sRGB (demosaic, white balance, colour, encoding)."""

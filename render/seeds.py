@@ -1,0 +1,40 @@
+"""Seeds: one root ``seed`` per config, ``SeedSequence([seed, frame_index])`` per frame.
+
+The frame's sequence spawns two children: the first gives the Mitsuba
+sampler seeds (one per render pass), the second the sensor-noise
+``numpy.random.Generator``. Nothing depends on which worker renders a frame.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+class FrameSeeds:
+    """The random streams of one frame.
+
+    Parameters
+    ----------
+    seed : int
+        The config's root seed.
+    frame_index : int
+        0 for a single image; the frame number in a dataset.
+    """
+
+    def __init__(self, seed: int, frame_index: int = 0):
+        self.seed, self.frame_index = int(seed), int(frame_index)
+        render_ss, noise_ss = np.random.SeedSequence([self.seed, self.frame_index]).spawn(2)
+        self._render_ss, self._noise_ss = render_ss, noise_ss
+
+    def mitsuba(self, passes: int) -> list[int]:
+        """``passes`` uint32 seeds for Mitsuba's sampler (a prefix-stable list)."""
+        return [int(s) for s in self._render_ss.generate_state(max(1, passes), np.uint32)]
+
+    @property
+    def frame_seed(self) -> int:
+        """The first pass's sampler seed, recorded in the frame's JSON."""
+        return self.mitsuba(1)[0]
+
+    def noise_rng(self) -> np.random.Generator:
+        """A fresh Generator for the temporal sensor noise of this frame."""
+        return np.random.default_rng(self._noise_ss)

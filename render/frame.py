@@ -65,7 +65,9 @@ class FrameRenderer:
         Returns
         -------
         dict
-            ``files`` (name -> path), ``metadata`` and ``timings_s``.
+            ``files`` (name -> path), ``metadata``, ``timings_s``, and the
+            arrays ``radiance`` (H, W, 3) and ``ground_truth`` (see
+            :meth:`render.engine.renderer.Renderer.ground_truth`).
         """
         cfg, cam = loaded.cfg, loaded.camera
         timings = {}
@@ -105,7 +107,7 @@ class FrameRenderer:
         t0 = time.perf_counter()
         files = write_frame(Path(out_dir), stem, cfg.outputs, radiance, gt, display, meta)
         timings["write"] = time.perf_counter() - t0
-        return {"files": files, "metadata": meta, "timings_s": timings}
+        return {"files": files, "metadata": meta, "timings_s": timings, "radiance": radiance, "ground_truth": gt}
 
     def _display_image(self, loaded, radiance, seeds, meta):
         """The 8-bit sRGB image: from the clean radiance (no [sensor] table)."""

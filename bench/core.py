@@ -1,0 +1,189 @@
+"""Core-pipeline benchmarks (issue 2), measured side by side in one run.
+
+1. Whole process: ``render image`` (config -> files: EXR with ground truth,
+   PNG, JSON) against a bare Python process that renders the same Mitsuba
+   scene with the built-in ``perspective`` sensor and writes an EXR. Cornell
+   box, 256x256, 128 spp, warm kernel cache for both, runs interleaved.
+2. The camera sensor alone: our ``opencv_camera`` against ``perspective`` in
+   one process on the same scene (render calls only), interleaved.
+3. Time to first image of ``make render`` (configs/cornell_box.toml), with a
+   cold and a warm kernel cache, and where it goes.
+
+Usage: ``make bench`` or ``.venv/bin/python bench/core.py [--reps N]``.
+Prints a markdown table; writes bench/results/core.json.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+RESULTS = ROOT / "bench" / "results"
+PY = sys.executable
+RENDER = str(Path(PY).parent / "render")
+
+W, H, SPP = 256, 256, 128
+POSITION, TARGET = [0.0, 1.0, 3.9], [0.0, 1.0, 0.0]
+FOV_DEG = 39.3
+
+
+def bench_config(tmp: Path) -> Path:
+    cfg = tmp / "bench_cornell.toml"
+    cfg.write_text(f"""
+name = "bench_cornell"
+[scene]
+file = "{ROOT / 'scenes/cornell_box.toml'}"
+[camera]
+model = "pinhole"
+width = {W}
+height = {H}
+fov_deg = {FOV_DEG}
+position = {POSITION}
+look_at = {TARGET}
+[render]
+spp = {SPP}
+max_depth = 8
+""")
+    return cfg
+
+
+def bare_script(tmp: Path) -> Path:
+    """A standalone script: only mitsuba, the scene as a literal dict."""
+    from render.engine.setup import start
+
+    mi = start("llvm_ad_rgb", 0)
+    from render.engine.scene_builder import build_dict
+    from render.scene.loader import load_scene
+    import numpy as np
+
+    def lit(x):
+        if isinstance(x, dict):
+            return "{" + ", ".join(f"{k!r}: {lit(v)}" for k, v in x.items()) + "}"
+        if isinstance(x, mi.ScalarTransform4f):
+            return f"T({np.array(x.matrix).tolist()!r})"
+        if isinstance(x, (list, tuple)):
+            return "[" + ", ".join(lit(v) for v in x) + "]"
+        return repr(x)
+
+    d = build_dict(load_scene(ROOT / "scenes/cornell_box.toml"))
+    path = tmp / "bare_mitsuba.py"
+    path.write_text(f"""import sys
+import mitsuba as mi
+mi.set_variant("llvm_ad_rgb")
+T = lambda m: mi.ScalarTransform4f(m)
+scene = {lit(d)}
+scene["sensor"] = {{"type": "perspective", "fov": {FOV_DEG}, "fov_axis": "x",
+    "to_world": mi.ScalarTransform4f().look_at(origin={POSITION}, target={TARGET}, up=[0, 1, 0]),
+    "film": {{"type": "hdrfilm", "width": {W}, "height": {H}, "rfilter": {{"type": "box"}}}},
+    "sampler": {{"type": "multijitter", "sample_count": {SPP}}}}}
+scene["integrator"] = {{"type": "path", "max_depth": 8}}
+img = mi.render(mi.load_dict(scene, optimize=False), spp={SPP}, seed=0)
+mi.Bitmap(img).write(sys.argv[1])
+""")
+    return path
+
+
+def timed(cmd, env=None) -> float:
+    t0 = time.perf_counter()
+    subprocess.run(cmd, check=True, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    return time.perf_counter() - t0
+
+
+def whole_process(tmp: Path, reps: int) -> dict:
+    cfg, bare = bench_config(tmp), bare_script(tmp)
+    ours_cmd = [RENDER, "image", str(cfg), "--out", str(tmp / "ours"), "--quiet"]
+    bare_cmd = [PY, str(bare), str(tmp / "bare.exr")]
+    timed(ours_cmd), timed(bare_cmd)  # warm the kernel caches of both
+    ours, base = [], []
+    for _ in range(reps):
+        ours.append(timed(ours_cmd))
+        base.append(timed(bare_cmd))
+    return {"ours_s": statistics.median(ours), "bare_s": statistics.median(base),
+            "ratio": statistics.median(ours) / statistics.median(base), "reps": reps}
+
+
+SENSOR_ONLY = r"""
+import json, statistics, sys, time
+sys.path.insert(0, sys.argv[1])
+from render.config import load_config
+from render.engine.renderer import Renderer
+import drjit as dr
+L = load_config(sys.argv[2])
+r = Renderer(L)
+mi = r.mi
+from render.engine.scene_builder import build_dict
+d = build_dict(L.scene)
+d["sensor"] = {"type": "perspective", "fov": %(fov)s, "fov_axis": "x",
+  "to_world": mi.ScalarTransform4f().look_at(origin=%(pos)s, target=%(tgt)s, up=[0, 1, 0]),
+  "film": {"type": "hdrfilm", "width": %(w)d, "height": %(h)d, "rfilter": {"type": "box"}},
+  "sampler": {"type": "multijitter", "sample_count": %(spp)d}}
+d["integrator"] = {"type": "path", "max_depth": 8}
+builtin = mi.load_dict(d, optimize=False)
+def run(scene, seed):
+    t0 = time.perf_counter(); img = mi.render(scene, spp=%(spp)d, seed=seed); dr.eval(img); dr.sync_thread()
+    return time.perf_counter() - t0
+run(r.scene, 0); run(builtin, 0)
+ours, base = [], []
+for k in range(int(sys.argv[3])):
+    ours.append(run(r.scene, k + 1)); base.append(run(builtin, k + 1))
+print(json.dumps({"ours_s": statistics.median(ours), "perspective_s": statistics.median(base)}))
+"""
+
+
+def sensor_only(tmp: Path, reps: int) -> dict:
+    script = tmp / "sensor_only.py"
+    script.write_text(SENSOR_ONLY % {"fov": FOV_DEG, "pos": POSITION, "tgt": TARGET, "w": W, "h": H, "spp": SPP})
+    out = subprocess.run([PY, str(script), str(ROOT), str(bench_config(tmp)), str(reps)], check=True,
+                         capture_output=True, text=True).stdout
+    r = json.loads(out.strip().splitlines()[-1])
+    r["ratio"] = r["ours_s"] / r["perspective_s"]
+    return r
+
+
+def first_image(tmp: Path) -> dict:
+    """`render image configs/cornell_box.toml` with a cold and a warm kernel cache."""
+    out = {}
+    cache = tmp / "drjit_cache"
+    for label in ("cold", "warm"):
+        env = dict(os.environ, DRJIT_CACHE_DIR=str(cache))
+        t0 = time.perf_counter()
+        p = subprocess.run([RENDER, "image", str(ROOT / "configs/cornell_box.toml"), "--out", str(tmp / f"first_{label}")],
+                           env=env, capture_output=True, text=True, check=True)
+        wall = time.perf_counter() - t0
+        line = [l for l in p.stderr.splitlines() if l.startswith("render: wrote")][-1]
+        parts = dict(kv.strip().rsplit(" ", 1) for kv in line.split("(", 1)[1].rstrip(")").split(","))
+        stages = {k: float(v.rstrip("s")) for k, v in parts.items()}
+        stages["start-up and imports"] = wall - stages["total"]
+        out[label] = {"wall_s": wall, **stages}
+    return out
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--reps", type=int, default=3)
+    args = ap.parse_args()
+    RESULTS.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory() as d:
+        tmp = Path(d)
+        res = {"whole_process": whole_process(tmp, args.reps), "sensor_only": sensor_only(tmp, args.reps + 2),
+               "first_image": first_image(tmp)}
+    (RESULTS / "core.json").write_text(json.dumps(res, indent=2))
+    wp, so = res["whole_process"], res["sensor_only"]
+    print(f"| benchmark | ours | baseline | ratio |\n|---|---|---|---|")
+    print(f"| `render image` process vs bare Mitsuba process ({W}x{H}, {SPP} spp, Cornell box) | {wp['ours_s']:.2f} s | {wp['bare_s']:.2f} s | {wp['ratio']:.3f} |")
+    print(f"| camera sensor alone vs `perspective` (render calls) | {so['ours_s']:.3f} s | {so['perspective_s']:.3f} s | {so['ratio']:.3f} |")
+    for label, st in res["first_image"].items():
+        print(f"\nmake render, {label} kernel cache: " + ", ".join(f"{k} {v:.2f} s" for k, v in st.items()))
+
+
+if __name__ == "__main__":
+    main()

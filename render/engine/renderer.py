@@ -23,11 +23,23 @@ from .setup import start
 SAMPLES_PER_PASS = 12_000_000
 
 
-def plan_passes(pixels: int, spp: int) -> list[int]:
-    """Split ``spp`` into passes of about :data:`SAMPLES_PER_PASS` samples, as equal as possible."""
-    n = max(1, min(spp, math.ceil(pixels * spp / SAMPLES_PER_PASS)))
-    base, extra = divmod(spp, n)
-    return [base + (1 if i < extra else 0) for i in range(n)]
+def plan_passes(pixels: int, spp: int, exact=lambda n: True) -> list[int]:
+    """Split ``spp`` into passes of about :data:`SAMPLES_PER_PASS` samples.
+
+    One pass when it is small enough (the sampler may round its count up, as
+    it would for a plain Mitsuba render). Otherwise prefers equal passes whose
+    size the sampler takes exactly (``exact(n)``: stratified samplers round
+    some counts up), trying up to four times the minimum number of passes,
+    and else splits as evenly as possible.
+    """
+    n_min = max(1, min(spp, math.ceil(pixels * spp / SAMPLES_PER_PASS)))
+    if n_min == 1:
+        return [spp]
+    for n in range(n_min, min(spp, 4 * n_min) + 1):
+        if spp % n == 0 and exact(spp // n):
+            return [spp // n] * n
+    base, extra = divmod(spp, n_min)
+    return [base + (1 if i < extra else 0) for i in range(n_min)]
 
 
 class Renderer:
@@ -144,10 +156,11 @@ class Renderer:
         level = self.mi.log_level()
         self.mi.set_log_level(self.mi.LogLevel.Error)  # the rounding is reported in the JSON instead
         try:
-            counts = []
-            for n in plan_passes(self.width * self.height, spp):
+            def taken(n):
                 sampler.set_sample_count(n)
-                counts.append(int(sampler.sample_count()))
+                return int(sampler.sample_count())
+
+            counts = [taken(n) for n in plan_passes(self.width * self.height, spp, lambda n: taken(n) == n)]
         finally:
             self.mi.set_log_level(level)
         return counts

@@ -43,6 +43,19 @@ def _build_parser() -> argparse.ArgumentParser:
     sp = sub.add_parser("check", help="validate a config and print the derived optics",
                         description="Validate CONFIG (and its scene) without rendering; print K, fields of view and, for a thin lens, aperture, image distance, hyperfocal distance and depth of field for a circle of confusion of one pixel.")
     common(sp, out=False)
+
+    sp = sub.add_parser("dataset", help="render a dataset: many frames with varied cameras, resumable",
+                        description="Render the frames of CONFIG's [dataset] table into frames/ with manifest.jsonl, transforms.json "
+                                    "(nerfstudio), colmap/ and scene_camera.json + depth/ (BOP). Rerunning renders only the missing frames.")
+    common(sp)
+    sp.add_argument("--workers", type=int, default=1, metavar="N", help="local worker processes (default 1: this process)")
+    sp.add_argument("--scheduler", metavar="ADDRESS", help="render on an existing Dask distributed cluster (e.g. tcp://10.0.0.5:8786)")
+    sp.add_argument("--overwrite", action="store_true", help="replace a dataset in --out that was made from a different config")
+
+    sp = sub.add_parser("dof", help="depth-of-field demonstration: f-number and focus sweep, blur measured against the thin-lens formula",
+                        description="Render the [dof] sweep of CONFIG (f-numbers across, focus distances down) and write contact_sheet.png, "
+                                    "blur_vs_depth.png, dof_table.csv (measured and predicted blur per target) and focus_pull.gif.")
+    common(sp)
     return p
 
 
@@ -109,7 +122,55 @@ def cmd_check(args) -> int:
     return 0
 
 
-COMMANDS = {"image": cmd_image, "check": cmd_check}
+def cmd_dof(args) -> int:
+    from .config import load_config
+    from .dof import run_dof
+
+    loaded = load_config(args.config)
+    out = _out_dir(args, loaded)
+    bar = None
+
+    def progress(done, total):
+        nonlocal bar
+        if bar is None:  # only once rendering has started: a bad config prints its one line alone
+            from tqdm import tqdm
+
+            bar = tqdm(total=total, unit="render", desc="dof", file=sys.stderr, leave=False)
+        bar.update(done - bar.n)
+
+    try:
+        result = run_dof(loaded, out, progress=None if args.quiet else progress)
+    finally:
+        if bar is not None:
+            bar.close()
+    if not args.quiet:
+        errs = [abs(r.measured_blur_px / r.predicted_blur_px - 1.0) for r in result.rows if r.predicted_blur_px >= 2.0]
+        worst = f", measured vs thin lens within {max(errs) * 100:.1f} % where blur >= 2 px" if errs else ""
+        print(f"render: wrote {len(result.files)} files to {out}/ ({len(result.settings)} panels, "
+              f"{len(result.pull_settings)} focus-pull frames, {result.timings_s['total']:.1f}s{worst})", file=sys.stderr)
+    return 0
+
+
+def cmd_dataset(args) -> int:
+    from .dataset.run import failure_lines, run_dataset
+    from .dataset.runners import RETRIES
+
+    if args.workers < 1:
+        raise InputError(f"render dataset: --workers: must be >= 1 (got {args.workers})")
+    if args.scheduler is not None and args.workers != 1:
+        raise InputError("render dataset: --workers and --scheduler exclude each other (the cluster has its own workers)")
+    summary = run_dataset(args.config, args.out, workers=args.workers, scheduler=args.scheduler,
+                          overwrite=args.overwrite, quiet=args.quiet)
+    for line in failure_lines(summary, RETRIES + 1):
+        print(line, file=sys.stderr)
+    if not args.quiet:
+        for note in summary.notes:
+            print(f"render: {note}", file=sys.stderr)
+        print(summary.line(), file=sys.stderr)
+    return 1 if summary.failed else 0
+
+
+COMMANDS = {"image": cmd_image, "check": cmd_check, "dof": cmd_dof, "dataset": cmd_dataset}
 
 
 def main(argv=None) -> int:

@@ -91,7 +91,8 @@ class FrameRenderer:
             "frame_seed": seeds.frame_seed,
             "render": {"spp": sum(passes), "spp_requested": cfg.render.spp, "passes": passes, "pass_seeds": seeds.mitsuba(len(passes)),
                        "max_depth": cfg.render.max_depth, "variant": cfg.render.variant,
-                       "sampler": cfg.render.sampler, "threads": cfg.render.threads},
+                       "sampler": cfg.render.sampler, "threads": cfg.render.threads,
+                       **self.renderer.slice_metadata()},
             "scene": {"file": cfg.scene.file, "objects": self.renderer.object_names},
         }
         from .engine.setup import versions
@@ -101,23 +102,45 @@ class FrameRenderer:
             meta.update(extra_metadata)
 
         t0 = time.perf_counter()
-        display = self._display_image(loaded, radiance, seeds, meta)
+        display, sensor_frame = self._display_image(loaded, radiance, seeds, meta)
         timings["sensor_isp"] = time.perf_counter() - t0
 
         t0 = time.perf_counter()
-        files = write_frame(Path(out_dir), stem, cfg.outputs, radiance, gt, display, meta)
+        files = write_frame(Path(out_dir), stem, cfg.outputs, radiance, gt, display, meta, sensor_frame)
         timings["write"] = time.perf_counter() - t0
         return {"files": files, "metadata": meta, "timings_s": timings, "radiance": radiance, "ground_truth": gt}
 
     def _display_image(self, loaded, radiance, seeds, meta):
-        """The 8-bit sRGB image: from the clean radiance (no [sensor] table)."""
+        """The 8-bit sRGB image and the raw :class:`~render.sensor.model.SensorFrame`.
+
+        Without a ``[sensor]`` table the PNG encodes the clean radiance and
+        the frame is ``None``. With one, the radiance goes through the sensor
+        (temporal noise from the frame's seed) and the ISP; ``meta`` gets
+        the ``sensor`` and ``isp`` records.
+        """
         from .isp.encode import srgb_8bit
 
-        return srgb_8bit(radiance)
+        cfg = loaded.cfg
+        if cfg.sensor is None:
+            return srgb_8bit(radiance), None
+        from .isp.pipeline import develop
+        from .sensor.channels import channels_for
+        from .sensor.model import simulate
+
+        channels = channels_for(cfg)
+        frame = simulate(radiance, loaded.camera, cfg.sensor, seeds.noise_rng(), channels)
+        linear, isp_info = develop(frame, cfg.isp, channels)
+        meta["sensor"] = frame.metadata
+        meta["isp"] = isp_info
+        return srgb_8bit(linear), frame
 
 
-def write_frame(out_dir: Path, stem: str, outputs, radiance, gt, display, meta) -> dict:
+def write_frame(out_dir: Path, stem: str, outputs, radiance, gt, display, meta, sensor_frame=None) -> dict:
     """Write the enabled outputs of one frame, each atomically; JSON last.
+
+    ``sensor_frame`` (a :class:`~render.sensor.model.SensorFrame`, with a
+    ``[sensor]`` table) adds ``<stem>_raw.tiff`` (uint16 mosaic in DN, black
+    level included) and, with ``outputs.dng``, ``<stem>.dng``.
 
     The JSON holds no timings, so the same config and seed give the same files.
     """
@@ -137,6 +160,18 @@ def write_frame(out_dir: Path, stem: str, outputs, radiance, gt, display, meta) 
 
         files["png"] = out_dir / f"{stem}.png"
         write_png(files["png"], display)
+    if sensor_frame is not None and outputs.raw:
+        from .io.images import write_tiff
+
+        files["raw"] = out_dir / f"{stem}_raw.tiff"
+        write_tiff(files["raw"], sensor_frame.raw)
+    if sensor_frame is not None and outputs.dng:
+        from .io.dng import write_dng
+
+        isp = meta["isp"]
+        files["dng"] = out_dir / f"{stem}.dng"
+        write_dng(files["dng"], sensor_frame.raw, sensor_frame.pattern, sensor_frame.black_level_dn,
+                  sensor_frame.white_level_dn, isp["xyz_to_camera"], isp["as_shot_neutral"])
     if outputs.metadata:
         files["json"] = out_dir / f"{stem}.json"
         meta = dict(meta, files={k: p.name for k, p in files.items()})

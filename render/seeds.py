@@ -2,10 +2,14 @@
 
 The frame's sequence spawns two children: the first gives the Mitsuba
 sampler seeds (one per render pass), the second the sensor-noise
-``numpy.random.Generator``. Nothing depends on which worker renders a frame.
+``numpy.random.Generator``. A dataset's sampled values come from the third
+child, one grandchild per varied key (so adding a key changes no other
+key's values). Nothing depends on which worker renders a frame.
 """
 
 from __future__ import annotations
+
+import zlib
 
 import numpy as np
 
@@ -34,6 +38,15 @@ class FrameSeeds:
     def frame_seed(self) -> int:
         """The first pass's sampler seed, recorded in the frame's JSON."""
         return self.mitsuba(1)[0]
+
+    def vary_rng(self, key: str) -> np.random.Generator:
+        """The Generator for a dataset's varied ``key`` in this frame.
+
+        Child 2 of the frame's sequence, grandchild ``crc32(key)``: the same
+        whoever draws it, and in any order.
+        """
+        entropy = [self.seed, self.frame_index]
+        return np.random.default_rng(np.random.SeedSequence(entropy, spawn_key=(2, zlib.crc32(key.encode("utf-8")))))
 
     def noise_rng(self) -> np.random.Generator:
         """A fresh Generator for the temporal sensor noise of this frame."""

@@ -153,7 +153,7 @@ def test_inverse_error_detects_a_folding_distortion():
     assert inverse_error_px(K, mild, 640, 480) < 1e-6
 
 
-def test_inverse_error_detects_a_fold_inside_a_small_image():
+def test_inverse_error_accepts_the_same_lens_on_a_narrower_view():
     """The same k1 = -0.6 is fine where the image stays inside the fold radius
     (r_d <= 0.4 < 0.497 for a 200x150 image at fx = 400)."""
     K = np.array([[400.0, 0.0, 99.5], [0.0, 400.0, 74.5], [0.0, 0.0, 1.0]])

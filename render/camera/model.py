@@ -161,6 +161,8 @@ def _lens(cam):
         raise KeyedError("camera.lens.focal_length_mm", "required for a thin lens (the aperture diameter is f / N)")
     f = f_mm * 1e-3
     s_o = cam.lens.focus_distance_m
+    if not math.isfinite(f / cam.lens.f_number):
+        raise KeyedError("camera.lens.f_number", f"gives an infinite aperture f / N (got {cam.lens.f_number})")
     if s_o <= f:
         raise KeyedError("camera.lens.focus_distance_m", f"must be beyond the focal length {f_mm} mm (got {s_o} m): nothing can be in focus")
     return f, cam.lens.f_number, s_o
@@ -188,9 +190,12 @@ def _intrinsics(cam, sensor, f, s_o):
             raise KeyedError("camera.metres_per_pixel", "only for the orthographic model")
         if not groups and cam.model == "thin_lens" and cam.focal_length_mm is not None:
             groups = ["focal_length_mm"]
-        if len(groups) != 1:
-            what = "none" if not groups else " and ".join(groups)
-            raise KeyedError("camera", f"give exactly one set of intrinsics: fx [fy cx cy skew], focal_length_mm + sensor_width_mm, or fov_deg (got {what})")
+        one_set = "give exactly one set of intrinsics: fx [fy cx cy skew], focal_length_mm + sensor_width_mm, or fov_deg"
+        if not groups:
+            raise KeyedError("camera", f"{one_set} (got none)")
+        if len(groups) > 1:
+            first, *rest = [_group_key(cam, g) for g in groups]
+            raise KeyedError(rest[0], f"conflicts with {first}: {one_set}")
         skew, pitch = cam.skew, None
         if groups == ["fx"]:
             fx = cam.fx
@@ -211,20 +216,30 @@ def _intrinsics(cam, sensor, f, s_o):
             else:
                 raise KeyedError("camera.sensor_width_mm", "required with camera.focal_length_mm (or give [sensor] pixel_pitch_um)")
             if pitch < 1e-7:
-                raise KeyedError("camera.sensor_width_mm", f"gives a pixel pitch of {pitch * 1e6:.3g} um, below the wavelength of light")
+                raise KeyedError("camera.sensor_width_mm" if cam.sensor_width_mm is not None else "sensor.pixel_pitch_um", f"gives a pixel pitch of {pitch * 1e6:.3g} um, below the wavelength of light")
             image_dist = thin_lens.image_distance(f_mm * 1e-3, s_o) if cam.model == "thin_lens" else f_mm * 1e-3
             fx = fy = image_dist / pitch
     cx = cam.cx if cam.cx is not None else (W - 1) / 2.0
     cy = cam.cy if cam.cy is not None else (H - 1) / 2.0
     K = np.array([[fx, skew, cx], [0.0, fy, cy], [0.0, 0.0, 1.0]])
+    if not np.all(np.isfinite(K)):  # e.g. fov_deg = 1e-300 or metres_per_pixel = 1e-310
+        raise KeyedError(_group_key(cam, groups[0]), f"gives a focal length that overflows ({fx:g} x {fy:g} px)")
     return K, pitch
+
+
+def _group_key(cam, group):
+    """The dotted key that names an intrinsics group in messages."""
+    if group == "focal_length_mm" and cam.sensor_width_mm is not None:
+        return "camera.sensor_width_mm" if cam.focal_length_mm is None else "camera.focal_length_mm"
+    return f"camera.{group}"
 
 
 def _extrinsics(cam):
     has_la = cam.position is not None or cam.look_at is not None or cam.up is not None
     has_rt = cam.R is not None or cam.t is not None
     if has_la and has_rt:
-        raise KeyedError("camera", "give either position + look_at [+ up] or R + t, not both")
+        other = next(f"camera.{k}" for k in ("position", "look_at", "up") if getattr(cam, k) is not None)
+        raise KeyedError("camera.R" if cam.R is not None else "camera.t", f"conflicts with {other}: give either position + look_at [+ up] or R + t, not both")
     if has_rt:
         if cam.R is None or cam.t is None:
             raise KeyedError("camera.R" if cam.R is None else "camera.t", "R and t go together")
@@ -232,7 +247,13 @@ def _extrinsics(cam):
         return np.array(cam.R, float), np.array(cam.t, float)
     if cam.position is None or cam.look_at is None:
         raise KeyedError("camera.position" if cam.position is None else "camera.look_at", "required: the pose is position + look_at [+ up] or R + t")
-    return look_at(cam.position, cam.look_at, cam.up if cam.up is not None else (0.0, 1.0, 0.0))
+    up = np.asarray(cam.up if cam.up is not None else (0.0, 1.0, 0.0), float)
+    if np.any(up):
+        up = up / np.abs(up).max()  # same direction; a huge up must not overflow the cross product
+    R, t = look_at(cam.position, cam.look_at, up)
+    if not (np.all(np.isfinite(R)) and np.all(np.isfinite(t))):  # coordinates near the float limit
+        raise KeyedError("camera.position", "too far from the origin or from camera.look_at: the pose overflows")
+    return R, t
 
 
 def camera_from_config(cfg) -> CameraModel:
@@ -247,14 +268,19 @@ def camera_from_config(cfg) -> CameraModel:
     if cam.width * cam.height > 64_000_000:
         raise KeyedError("camera.width", f"{cam.width} x {cam.height} is over 64 Mpixel")
     f, N, s_o = _lens(cam)
-    K, pitch = _intrinsics(cam, cfg.sensor, f, s_o)
-    R, t = _extrinsics(cam)
+    # values near the float limit may overflow on the way; the results are checked
+    # for finiteness, so numpy's warnings would only add lines to the error output
+    with np.errstate(over="ignore", invalid="ignore"):
+        K, pitch = _intrinsics(cam, cfg.sensor, f, s_o)
+        R, t = _extrinsics(cam)
     d = cam.distortion
     dist = np.array([d.k1, d.k2, d.p1, d.p2, d.k3, d.k4, d.k5, d.k6], float)
     if not is_identity(dist):
         if cam.model == "orthographic":
             raise KeyedError("camera.distortion", "lens distortion applies to perspective cameras only")
-        err = inverse_error_px(K, dist, cam.width, cam.height)
+        # a grid of at most ~512 points across (edges always included) keeps this check
+        # under a second for the largest images; the distortion is smooth between them
+        err = inverse_error_px(K, dist, cam.width, cam.height, step_px=max(4.0, max(cam.width, cam.height) / 512))
         if not err <= MAX_UNDISTORT_ERROR_PX:
             raise KeyedError("camera.distortion", f"cannot be inverted over the image (round-trip error {err:.3g} px; the map folds over or does not converge)")
     lin = np.zeros(3)

@@ -27,6 +27,7 @@ import numpy as np
 
 from ..camera.distortion import undistort
 from ..camera.extrinsics import camera_centre
+from ..sensor.rolling_shutter import row_overlap
 
 PLUGIN = "opencv_camera"
 
@@ -39,8 +40,9 @@ class OpenCVCamera(mi.Sensor):
     """Mitsuba sensor plugin ``opencv_camera``.
 
     Structural properties (booleans, fixed for the life of the scene):
-    ``orthographic``, ``thin_lens``, ``distorted``, ``timed`` (camera motion or
-    rolling shutter: each ray gets a time within the frame). Everything else is
+    ``orthographic``, ``thin_lens``, ``distorted``, ``timed`` (camera motion,
+    rolling shutter or moving objects: each ray gets a time within the frame,
+    restricted to the current time slice, :meth:`set_slice`). Everything else is
     set with :meth:`configure`.
     """
 
@@ -55,6 +57,7 @@ class OpenCVCamera(mi.Sensor):
         self._set(fx=1.0, fy=1.0, cx=0.0, cy=0.0, skew=0.0, dist=np.zeros(8), Rc2w=np.eye(3),
                   centre=np.zeros(3), lens_radius=0.0, focus=1.0, exposure=0.0, line_time=0.0,
                   velocity=np.zeros(3), axis=np.array([0.0, 0.0, 1.0]), omega=0.0)
+        self.set_slice(*row_overlap(self.height, 0.0, 0.0, -np.inf, np.inf))
 
     # ------------------------------------------------------------ parameters
     def _set(self, fx, fy, cx, cy, skew, dist, Rc2w, centre, lens_radius, focus, exposure, line_time,
@@ -91,6 +94,27 @@ class OpenCVCamera(mi.Sensor):
             exposure=exposure_s, line_time=line_time_s, velocity=cam.linear_velocity_mps,
             axis=w / omega if omega > 0 else np.array([0.0, 0.0, 1.0]), omega=omega,
         )
+        self.set_slice(*row_overlap(self.height, line_time_s, exposure_s, -np.inf, np.inf))
+
+    def set_slice(self, start_s, length_s, weight):
+        """Restrict each row's ray times to its share of the current time slice.
+
+        Moving objects are rendered in slices (:mod:`render.sensor.rolling_shutter`,
+        :func:`~render.sensor.rolling_shutter.row_overlap` gives these arrays;
+        the whole frame is the slice ``(-inf, inf)``). The arrays are computed
+        in float64 on the host, so that the slices of a row sum to 1 to float32
+        precision whatever the absolute time; they are data, not literals, so
+        changing them never recompiles.
+
+        Parameters
+        ----------
+        start_s, length_s, weight : (H,) array_like
+            Per row: start and length (seconds) of the time interval its rays
+            sample uniformly, and the weight of those rays.
+        """
+        self.slice_start = mi.Float(np.asarray(start_s, np.float64))
+        self.slice_length = mi.Float(np.asarray(length_s, np.float64))
+        self.slice_weight = mi.Float(np.asarray(weight, np.float64))
 
     # ------------------------------------------------------------ geometry
     def _to_world(self, v, tau):
@@ -158,19 +182,46 @@ class OpenCVCamera(mi.Sensor):
         """Time of a ray in ``row`` at ``fraction`` (0..1) of that row's exposure."""
         return row * self.line_time + fraction * self.exposure
 
+    def slice_time(self, row, fraction):
+        """Time and weight of a ray in ``row`` within the current time slice (:meth:`set_slice`).
+
+        The ray's time is uniform (``fraction`` in 0..1) over the overlap of
+        the row's window ``[row * line_time, row * line_time + exposure]``
+        with the slice; its weight is ``overlap / exposure``, so the slices of
+        a frame sum to the average over the row's exposure. With
+        ``exposure = 0`` the row is the instant ``row * line_time`` and the
+        weight is 1 inside the slice, 0 outside.
+
+        Returns
+        -------
+        tau : mi.Float
+            Seconds since the start of the frame.
+        weight : mi.Float
+            In [0, 1].
+        """
+        r = mi.UInt32(dr.minimum(row, self.height - 1))  # sample2.y < 1, but be safe at the edge
+        tau = dr.gather(mi.Float, self.slice_start, r) + fraction * dr.gather(mi.Float, self.slice_length, r)
+        return tau, dr.gather(mi.Float, self.slice_weight, r)
+
     # ------------------------------------------------------------ Mitsuba API
     def sample_ray(self, time, sample1, sample2, sample3, active=True):
         u = sample2.x * self.width - 0.5
         v = sample2.y * self.height - 0.5
-        tau = 0.0
+        tau, share = 0.0, None
         if self.timed:  # the shutter is [0, 1]: Mitsuba's time is the exposure fraction
-            tau = self.row_time(dr.floor(sample2.y * self.height), time)
+            tau, share = self.slice_time(dr.floor(sample2.y * self.height), time)
         origin, direction = self.rays(u, v, sample3, tau)
         if mi.is_spectral:
             wavelengths, weight = self.sample_wavelengths(dr.zeros(mi.SurfaceInteraction3f), sample1, active)
         else:
             wavelengths, weight = dr.zeros(mi.Color0f), mi.Spectrum(1.0)
-        return mi.Ray3f(origin, direction, time, wavelengths), weight
+        ray = mi.Ray3f(origin, direction, time, wavelengths)
+        if share is not None:
+            weight = weight * share
+            # a ray outside the current time slice contributes nothing: a zero
+            # length makes the path tracer stop at its first intersection
+            ray.maxt = dr.select(share > 0.0, ray.maxt, 0.0)
+        return ray, weight
 
     def sample_ray_differential(self, time, sample1, sample2, sample3, active=True):
         ray, weight = self.sample_ray(time, sample1, sample2, sample3, active)

@@ -54,7 +54,13 @@ def _texture(tex, extent):
         return {"type": "checkerboard", "color0": {"type": "rgb", "value": tex.color0},
                 "color1": {"type": "rgb", "value": tex.color1},
                 "to_uv": mi.ScalarTransform4f().scale([w / (2 * tex.square_m), h / (2 * tex.square_m), 1.0])}
-    return {"type": "bitmap", "filename": tex.file, "raw": tex.encoding == "linear"}
+    if tex.encoding == "linear":
+        # not raw=True: the spectral variants refuse raw RGB textures; a bitmap
+        # marked linear is taken as it is in RGB and upsampled in spectral
+        bitmap = mi.Bitmap(tex.file)
+        bitmap.set_srgb_gamma(False)
+        return {"type": "bitmap", "bitmap": bitmap, "raw": False}
+    return {"type": "bitmap", "filename": tex.file}
 
 
 def _bsdf(mat, extent):
@@ -100,8 +106,9 @@ def _chessboard_bsdf(obj):
     img = np.where((i + j) % 2 == 0, 0.04, 0.85).astype(np.float32)
     inner = (i >= b) & (i < nx - b) & (j >= b) & (j < ny - b)
     img = np.where(inner, img, 0.85).astype(np.float32)
-    rgb = np.repeat(img[:, :, None], 3, axis=2)
-    return {"type": "diffuse", "reflectance": {"type": "bitmap", "bitmap": mi.Bitmap(rgb), "filter_type": "nearest", "raw": True}}
+    # one channel: a grey reflectance in RGB and spectral variants alike (the
+    # spectral ones refuse a raw three-channel bitmap)
+    return {"type": "diffuse", "reflectance": {"type": "bitmap", "bitmap": mi.Bitmap(img[:, :, None]), "filter_type": "nearest", "raw": True}}
 
 
 def _shape(obj):

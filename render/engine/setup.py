@@ -9,6 +9,7 @@ user set it), and after importing we check the version it really loaded.
 from __future__ import annotations
 
 import glob
+import importlib
 import os
 import re
 
@@ -69,11 +70,16 @@ def start(variant: str = "llvm_ad_rgb", threads: int = 0):
         )
     import mitsuba as mi
 
-    if _started != variant:
+    if mi.variant() != variant:
         mi.set_variant(variant)
-        from .camera import register
+    if _started != variant:
+        from . import camera
 
-        register()
+        if _started is not None:
+            # a process that renders RGB and spectral: the sensor class subclasses
+            # the mi.Sensor of the variant it was defined under, so define it anew
+            importlib.reload(camera)
+        camera.register()
         _started = variant
     dr.set_thread_count(threads if threads > 0 else (os.cpu_count() or 1))
     return mi

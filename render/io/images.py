@@ -13,7 +13,7 @@ def write_png(path, image: np.ndarray) -> None:
     """Write a uint8 (H, W[, 3]) or uint16 (H, W) array as PNG."""
     image = np.ascontiguousarray(image)
     if image.dtype == np.uint16 and image.ndim == 2:
-        pil = Image.fromarray(image, mode="I;16")
+        pil = Image.fromarray(image)  # mode I;16 (Pillow >= 13 refuses an explicit mode here)
     elif image.dtype == np.uint8:
         pil = Image.fromarray(image)
     else:

@@ -25,10 +25,13 @@ object order; 0 is the background.
 from __future__ import annotations
 
 import math
-from typing import Annotated, Literal, Optional, Union
+from typing import Annotated, Literal, Optional
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, model_validator
+
+from ..config import FileName, typed_union
+from ..errors import KeyedError
 
 PositiveFloat = Annotated[float, Field(gt=0)]
 NonNegFloat = Annotated[float, Field(ge=0)]
@@ -45,6 +48,19 @@ SHAPE_FIELDS = {
     "chessboard": {"inner_corners", "square_m", "border_squares"},
 }
 OPTIONAL_SHAPE_FIELDS = {"border_squares"}
+
+
+#: conductor names with measured optical constants in Mitsuba 3.9.1 (mitsuba/data/ior;
+#: "none" is a perfect mirror): another name fails only when Mitsuba loads the scene
+METALS = (
+    "none", "Ag", "Al", "AlAs", "AlAs_palik", "AlSb", "AlSb_palik", "Au", "Be", "Be_palik", "Cr", "CsI",
+    "CsI_palik", "Cu", "Cu2O", "Cu2O_palik", "CuO", "CuO_palik", "Cu_palik", "Hg", "HgTe", "HgTe_palik",
+    "Hg_palik", "Ir", "Ir_palik", "K", "K_palik", "Li", "Li_palik", "MgO", "MgO_palik", "Mo", "Mo_palik",
+    "Na_palik", "Nb", "Nb_palik", "Ni_palik", "Rh", "Rh_palik", "Se", "Se-e", "Se-e_palik", "Se_palik", "SiC",
+    "SiC_palik", "SnTe", "SnTe_palik", "Ta", "Ta_palik", "Te", "Te-e", "Te-e_palik", "Te_palik", "ThF4",
+    "ThF4_palik", "TiC", "TiC_palik", "TiN", "TiN_palik", "TiO2", "TiO2-e", "TiO2-e_palik", "TiO2_palik", "VC",
+    "VC_palik", "VN", "VN_palik", "V_palik", "W", "a-C", "d-C", "d-C_palik",
+)
 
 
 class Strict(BaseModel):
@@ -64,12 +80,18 @@ class ImageTexture(Strict):
     """An image file (PNG, JPEG, EXR) mapped over the shape's uv square."""
 
     type: Literal["image"]
-    file: str
+    file: FileName
     #: "srgb" for 8-bit images that store sRGB-encoded colour, "linear" for raw values
     encoding: Literal["srgb", "linear"] = "srgb"
 
 
-Texture = Union[RGB, Checkerboard, ImageTexture]
+def _texture_kind(value):
+    """"array" for a constant colour, else the table's ``type``."""
+    return "array" if isinstance(value, list) else value.get("type") if isinstance(value, dict) else None
+
+
+Texture = typed_union({"array": RGB, "checkerboard": Checkerboard, "image": ImageTexture},
+                      "[r, g, b] or a table with type = 'checkerboard' or 'image'", _texture_kind)
 
 
 class Material(Strict):
@@ -83,14 +105,14 @@ class Material(Strict):
     type: Literal["diffuse", "plastic", "conductor", "rough_conductor", "dielectric"] = "diffuse"
     color: Optional[Texture] = None
     ior: Annotated[float, Field(ge=1.0, le=4.0)] = 1.5
-    metal: str = "Al"
+    metal: Literal[METALS] = "Al"
     roughness: Annotated[float, Field(gt=0, le=1)] = 0.1
     two_sided: bool = False
 
     @model_validator(mode="after")
     def _fields(self):
         if self.color is not None and self.type not in ("diffuse", "plastic"):
-            raise ValueError(f"color applies to diffuse and plastic materials, not {self.type}")
+            raise KeyedError("color", f"applies to diffuse and plastic materials, not {self.type}")
         return self
 
 
@@ -104,16 +126,17 @@ class Object(Strict):
     radius: Optional[PositiveFloat] = None
     size: Optional[Annotated[list[PositiveFloat], Field(min_length=2, max_length=3)]] = None
     length: Optional[PositiveFloat] = None
-    file: Optional[str] = None
+    file: Optional[FileName] = None
     inner_corners: Optional[Annotated[list[Annotated[int, Field(ge=2, le=200)]], Field(min_length=2, max_length=2)]] = None
     square_m: Optional[PositiveFloat] = None
     border_squares: Annotated[int, Field(ge=0, le=20)] = 1
     position: Vec3 = [0.0, 0.0, 0.0]
     rotation_deg: Vec3 = [0.0, 0.0, 0.0]
-    scale: Union[PositiveFloat, Annotated[list[PositiveFloat], Field(min_length=3, max_length=3)]] = 1.0
+    scale: typed_union({"number": PositiveFloat, "array": Annotated[list[PositiveFloat], Field(min_length=3, max_length=3)]},
+                       "a number > 0 or three of them [x, y, z]") = 1.0
     #: constant velocity (world frame) for rolling shutter and motion blur
     velocity_mps: Vec3 = [0.0, 0.0, 0.0]
-    material: Union[str, Material] = Material()
+    material: typed_union({"string": str, "table": Material}, "the name of a material in [materials] or a material table") = Material()
     emitter: Optional[AreaEmitter] = None
 
     @model_validator(mode="after")
@@ -121,14 +144,14 @@ class Object(Strict):
         needed = SHAPE_FIELDS[self.shape]
         for f in sorted(needed - OPTIONAL_SHAPE_FIELDS):
             if getattr(self, f) is None:
-                raise ValueError(f"a {self.shape} needs '{f}'")
+                raise KeyedError(f, f"required for a {self.shape}")
         every = set().union(*SHAPE_FIELDS.values()) - OPTIONAL_SHAPE_FIELDS
         for f in sorted(every - needed):
             if getattr(self, f) is not None:
-                raise ValueError(f"'{f}' does not apply to a {self.shape}")
+                raise KeyedError(f, f"does not apply to a {self.shape}")
         want = {"box": 3, "rectangle": 2}.get(self.shape)
         if want and len(self.size) != want:
-            raise ValueError(f"a {self.shape}'s size has {want} numbers (got {len(self.size)})")
+            raise KeyedError("size", f"a {self.shape}'s size has {want} numbers (got {len(self.size)})")
         return self
 
     def scale_vector(self) -> np.ndarray:
@@ -160,15 +183,16 @@ class Object(Strict):
     def chessboard_corners(self) -> np.ndarray:
         """Chessboard: inner corners in world coordinates, shape (rows*cols, 3).
 
-        Row-major from the local (-x, -y) corner: ``(i - (cols-1)/2) sq,
-        (j - (rows-1)/2) sq, 0`` for row j, column i (local frame), then
-        transformed. The grid is symmetric, so OpenCV's detection order
-        matches it up to a 180-degree turn of the board.
+        Row-major in the order ``cv2.findChessboardCorners`` reports them for
+        an upright view of the board (local +y up in the image): rows from
+        local +y down to -y, columns from local -x to +x, i.e. corner
+        ``(i, j)`` at ``((i - (cols-1)/2) sq, ((rows-1)/2 - j) sq, 0)``, then
+        transformed to the world.
         """
         cols, rows = self.inner_corners
         sq = self.square_m
         i, j = np.meshgrid(np.arange(cols), np.arange(rows))
-        local = np.stack([(i.ravel() - (cols - 1) / 2) * sq, (j.ravel() - (rows - 1) / 2) * sq, np.zeros(i.size), np.ones(i.size)])
+        local = np.stack([(i.ravel() - (cols - 1) / 2) * sq, ((rows - 1) / 2 - j.ravel()) * sq, np.zeros(i.size), np.ones(i.size)])
         return (self.to_world() @ local)[:3].T
 
 
@@ -189,7 +213,7 @@ class Light(Strict):
     radiance: Optional[RGB] = None
     cutoff_deg: Annotated[float, Field(gt=0, le=90)] = 20.0
     beam_width_deg: Optional[Annotated[float, Field(gt=0, le=90)]] = None
-    file: Optional[str] = None
+    file: Optional[FileName] = None
     scale: PositiveFloat = 1.0
 
     @model_validator(mode="after")
@@ -203,13 +227,13 @@ class Light(Strict):
         }[self.type]
         for f in need:
             if getattr(self, f) is None:
-                raise ValueError(f"a {self.type} light needs '{f}'")
+                raise KeyedError(f, f"required for a {self.type} light")
         if self.type == "spot" and np.allclose(self.position, self.look_at):
-            raise ValueError("a spot light's look_at must differ from its position")
+            raise KeyedError("look_at", "a spot light's look_at must differ from its position")
         if self.type == "directional" and not np.any(self.direction):
-            raise ValueError("a directional light's direction must not be zero")
+            raise KeyedError("direction", "must not be zero")
         if self.beam_width_deg is not None and self.beam_width_deg > self.cutoff_deg:
-            raise ValueError("beam_width_deg must not exceed cutoff_deg")
+            raise KeyedError("beam_width_deg", f"must not exceed cutoff_deg ({self.beam_width_deg} > {self.cutoff_deg})")
         return self
 
 
@@ -221,6 +245,13 @@ class Scene(Strict):
     lights: list[Light] = []
     path: Optional[str] = None
 
+    @model_validator(mode="before")
+    @classmethod
+    def _no_path(cls, data):
+        if isinstance(data, dict) and "path" in data:  # filled by the loader, not a key of the file
+            raise KeyedError("path", "unknown key")
+        return data
+
     @model_validator(mode="after")
     def _names(self):
         seen = set()
@@ -228,12 +259,12 @@ class Scene(Strict):
             if obj.name is None:
                 obj.name = f"object_{i + 1}"
             if obj.name in seen:
-                raise ValueError(f"object name {obj.name!r} is used twice")
+                raise KeyedError(f"objects[{i}].name", f"{obj.name!r} is used by an earlier object too")
             seen.add(obj.name)
             if isinstance(obj.material, str) and obj.material not in self.materials:
-                raise ValueError(f"objects[{i}].material: no material named {obj.material!r} in [materials]")
+                raise KeyedError(f"objects[{i}].material", f"no material named {obj.material!r} in [materials]")
         if not self.objects and not self.lights:
-            raise ValueError("the scene has no objects and no lights")
+            raise KeyedError("objects", "the scene has no objects and no lights")
         return self
 
     def material_of(self, obj: Object) -> Material:

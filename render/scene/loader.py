@@ -3,11 +3,13 @@
 from __future__ import annotations
 
 import copy
+import re
 from pathlib import Path
 
 from pydantic import ValidationError
 
-from ..errors import KeyedError, SceneError
+from ..config import file_problem, join_key, key_part, read_toml, validation_items, validation_lines
+from ..errors import ConfigError, InputError, SceneError
 from .description import Scene
 
 
@@ -16,83 +18,141 @@ def _resolve(base: Path, file: str) -> str:
     return str(p if p.is_absolute() else (base / p).resolve())
 
 
-def apply_overrides(raw: dict, overrides: dict) -> dict:
+def _files_absolute(fields: dict, base: Path) -> dict:
+    """Copy of override ``fields`` with their file names (mesh, image texture) resolved against ``base``."""
+    fields = copy.deepcopy(fields)
+    if isinstance(fields.get("file"), str) and fields["file"] and "\x00" not in fields["file"]:
+        fields["file"] = _resolve(base, fields["file"])
+    color = fields.get("material", {}).get("color") if isinstance(fields.get("material"), dict) else None
+    if isinstance(color, dict) and isinstance(color.get("file"), str) and color["file"] and "\x00" not in color["file"]:
+        color["file"] = _resolve(base, color["file"])
+    return fields
+
+
+def apply_overrides(raw: dict, overrides: dict, base: Path | None = None) -> tuple[dict, dict[int, str], list[str]]:
     """Apply ``{object_name: {field: value}}`` to the raw scene dict.
 
-    Raises
-    ------
-    KeyedError
-        ``name`` when no object has that name.
+    Parameters
+    ----------
+    raw : dict
+        The parsed scene file.
+    overrides : dict
+        From the config's ``[scene.objects]``.
+    base : pathlib.Path, optional
+        Folder that relative file names in the overrides are relative to
+        (the config file's).
+
+    Returns
+    -------
+    raw : dict
+        A copy with the overrides applied.
+    touched : dict
+        ``{object index: name}`` of the overridden objects.
+    missing : list of str
+        Override names that match no object.
     """
     raw = copy.deepcopy(raw)
     objects = raw.get("objects", [])
+    touched, missing = {}, []
     for name, fields in overrides.items():
-        matches = [o for i, o in enumerate(objects) if isinstance(o, dict) and o.get("name", f"object_{i + 1}") == name]
-        if not matches:
-            raise KeyedError(name, "no object of that name in the scene")
-        if not isinstance(fields, dict):
-            raise KeyedError(name, "must be a table of object fields")
-        matches[0].update(fields)
-    return raw
+        index = next((i for i, o in enumerate(objects) if o.get("name", f"object_{i + 1}") == name), None)
+        if index is None:
+            missing.append(name)
+            continue
+        objects[index].update(_files_absolute(fields, base) if base is not None else fields)
+        touched[index] = name
+    return raw, touched, missing
 
 
-def load_scene(path, overrides=None) -> Scene:
+def _override_key(key: str, touched: dict[int, str]) -> str:
+    """``objects[3].radius`` -> ``scene.objects.<name of object 3>.radius``."""
+    m = re.match(r"objects\[(\d+)\]", key)
+    if m and int(m.group(1)) in touched:
+        return join_key(f"scene.objects.{key_part(touched[int(m.group(1))])}", key[m.end():].lstrip("."))
+    return join_key("scene.objects", key)
+
+
+def load_scene(path, overrides=None, overrides_file=None) -> Scene:
     """Load ``path`` (our TOML format) into a validated :class:`Scene`.
 
     Relative file names inside (meshes, textures, environment maps) are
-    resolved against the scene file's folder and must exist.
+    resolved against the scene file's folder and must exist; file names in
+    overrides are relative to the folder of ``overrides_file``.
 
     Parameters
     ----------
     path : str or pathlib.Path
     overrides : dict, optional
         ``{object_name: {field: value}}`` from the config's ``[scene.objects]``.
+    overrides_file : str or pathlib.Path, optional
+        The config file the overrides come from: their errors name it and the
+        key ``scene.objects.<name>.<field>``. Default: the scene file.
 
     Raises
     ------
     SceneError
-        One ``file: key: message`` line per problem.
-    KeyedError
-        An override names an object that does not exist.
+        One ``file: key: message`` line per problem of the scene file.
+    ConfigError
+        One ``config: scene.objects.<name>...: message`` line per problem
+        that an override brings in (with the scene's own, if any).
     """
-    from ..config import read_toml, validation_lines
-
     path = Path(path)
     try:
         raw = read_toml(path)
-    except SceneError:
-        raise
-    except Exception as e:  # read_toml raises ConfigError; here it is a scene problem
-        raise SceneError(getattr(e, "lines", [str(e)]))
-    if overrides:
-        raw = apply_overrides(raw, overrides)
+    except InputError as e:  # read_toml raises ConfigError; here it is a scene problem
+        raise SceneError(e.lines)
     try:
         scene = Scene.model_validate(raw)
     except ValidationError as e:
         raise SceneError(validation_lines(path, e))
+    touched = {}
+    if overrides:
+        source = Path(overrides_file) if overrides_file is not None else path
+        raw, touched, missing = apply_overrides(raw, overrides, source.parent)
+        if missing:
+            raise ConfigError([f"{source}: scene.objects.{key_part(name)}: no object of that name in {path}" for name in missing])
+        try:
+            scene = Scene.model_validate(raw)
+        except ValidationError as e:
+            raise ConfigError([f"{source}: {_override_key(key, touched)}: {message}" for key, message in validation_items(e)])
     scene.path = str(path)
+
+    def origin(index, field):
+        """File and key prefix that an object's field came from."""
+        name = touched.get(index)
+        if name is not None and field in overrides[name]:
+            return source, f"scene.objects.{key_part(name)}"
+        return path, f"objects[{index}]"
+
     base = path.parent
     problems = []
+
+    def check(file: str, where, key: str, suffixes=None) -> str:
+        """The resolved file name; a problem line when it is not a readable file of the right kind."""
+        file = _resolve(base, file)
+        problem = file_problem(Path(file))
+        if problem:
+            problems.append(f"{where}: {key}: {problem} '{file}'")
+        elif suffixes and Path(file).suffix.lower() not in suffixes:
+            problems.append(f"{where}: {key}: must be one of {', '.join(suffixes)} (got '{Path(file).name}')")
+        return file
+
     for i, obj in enumerate(scene.objects):
         if obj.file is not None:
-            obj.file = _resolve(base, obj.file)
-            if not Path(obj.file).exists():
-                problems.append(f"{path}: objects[{i}].file: no such file '{obj.file}'")
-            elif Path(obj.file).suffix.lower() not in (".obj", ".ply"):
-                problems.append(f"{path}: objects[{i}].file: meshes are .obj or .ply (got '{Path(obj.file).name}')")
-    for mat_key, mat in [(f"materials.{k}", m) for k, m in scene.materials.items()] + [
-        (f"objects[{i}].material", o.material) for i, o in enumerate(scene.objects) if not isinstance(o.material, str)
-    ]:
+            where, prefix = origin(i, "file")
+            obj.file = check(obj.file, where, f"{prefix}.file", (".obj", ".ply"))
+    materials = [(path, f"materials.{k}", m) for k, m in scene.materials.items()]
+    for i, o in enumerate(scene.objects):
+        if not isinstance(o.material, str):
+            where, prefix = origin(i, "material")
+            materials.append((where, f"{prefix}.material", o.material))
+    for where, key, mat in materials:
         tex = mat.color
         if tex is not None and getattr(tex, "type", None) == "image":
-            tex.file = _resolve(base, tex.file)
-            if not Path(tex.file).exists():
-                problems.append(f"{path}: {mat_key}.color.file: no such file '{tex.file}'")
+            tex.file = check(tex.file, where, f"{key}.color.file")
     for i, light in enumerate(scene.lights):
         if light.file is not None:
-            light.file = _resolve(base, light.file)
-            if not Path(light.file).exists():
-                problems.append(f"{path}: lights[{i}].file: no such file '{light.file}'")
+            light.file = check(light.file, path, f"lights[{i}].file")
     if problems:
-        raise SceneError(problems)
+        raise (SceneError if all(p.startswith(f"{path}: ") for p in problems) else ConfigError)(problems)
     return scene

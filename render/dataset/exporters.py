@@ -1,0 +1,191 @@
+"""A dataset's cameras in the formats other tools read: nerfstudio, COLMAP, BOP.
+
+All three are rebuilt from the manifest (each record carries its frame's
+``K``, ``dist``, ``R``, ``t``: world -> camera, OpenCV axes, metres) and are
+rewritten only when their content changes, so re-running a finished dataset
+touches no file.
+
+Pixel conventions: OpenCV (and this project, and BOP) put the centre of the
+top-left pixel at (0, 0); COLMAP and nerfstudio put it at (0.5, 0.5), so
+their principal point is ``cx + 0.5, cy + 0.5``. nerfstudio's poses are
+camera-to-world in OpenGL axes (x right, y up, z backwards), COLMAP's
+world-to-camera in OpenCV axes as a quaternion ``(qw, qx, qy, qz)`` and a
+translation. Neither format has skew or an orthographic camera: for such
+datasets ``transforms.json`` and ``colmap/`` are not written.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+
+from ..io.atomic import write_text
+from ..io.images import write_png
+
+#: BOP's depth PNGs: uint16 millimetres; 0 = no depth (background or beyond 65.535 m)
+DEPTH_SCALE_MM = 1.0
+MAX_DEPTH_MM = 65535
+#: OpenCV -> OpenGL camera axes (flip y and z)
+CV_TO_GL = np.diag([1.0, -1.0, -1.0, 1.0])
+
+
+def depth_png_mm(path, z_m: np.ndarray) -> None:
+    """Write planar depth ``z_m`` (H, W; metres, +inf background) as a 16-bit PNG in millimetres.
+
+    Values round to the nearest millimetre; the background and depths beyond
+    65.535 m become 0, which BOP and nerfstudio read as "no depth".
+    """
+    mm = np.rint(np.asarray(z_m, np.float64) * (1000.0 / DEPTH_SCALE_MM))
+    valid = np.isfinite(mm) & (mm > 0) & (mm <= MAX_DEPTH_MM)
+    write_png(path, np.where(valid, mm, 0).astype(np.uint16))
+
+
+def rotation_to_quaternion(R) -> np.ndarray:
+    """Unit quaternion ``(w, x, y, z)`` of a rotation matrix, ``w >= 0`` (Shepperd's method)."""
+    R = np.asarray(R, float)
+    tr = np.trace(R)
+    cases = [tr, R[0, 0], R[1, 1], R[2, 2]]
+    k = int(np.argmax(cases))  # the largest component is computed from a well-conditioned sqrt
+    if k == 0:
+        w = math.sqrt(1.0 + tr) / 2.0
+        q = [w, (R[2, 1] - R[1, 2]) / (4 * w), (R[0, 2] - R[2, 0]) / (4 * w), (R[1, 0] - R[0, 1]) / (4 * w)]
+    else:
+        i, j, m = k - 1, k % 3, (k + 1) % 3
+        s = math.sqrt(1.0 + 2.0 * R[i, i] - tr) / 2.0
+        q = [0.0] * 4
+        q[1 + i] = s
+        q[0] = (R[m, j] - R[j, m]) / (4 * s)
+        q[1 + j] = (R[j, i] + R[i, j]) / (4 * s)
+        q[1 + m] = (R[m, i] + R[i, m]) / (4 * s)
+    q = np.asarray(q)
+    q /= np.linalg.norm(q)
+    return -q if q[0] < 0 else q
+
+
+def _image_name(record) -> str:
+    files = record["files"]
+    return files["png"]["path"] if "png" in files else files["exr"]["path"]
+
+
+def camera_to_world_gl(R, t) -> np.ndarray:
+    """4x4 camera-to-world matrix in OpenGL camera axes from world-to-camera ``R``, ``t`` (OpenCV)."""
+    R, t = np.asarray(R, float), np.asarray(t, float)
+    c2w = np.eye(4)
+    c2w[:3, :3] = R.T
+    c2w[:3, 3] = -R.T @ t
+    return c2w @ CV_TO_GL
+
+
+def _intrinsics_ns(cam) -> dict:
+    """nerfstudio's intrinsics of one camera (principal point +0.5, see the module docstring)."""
+    K, d = np.asarray(cam["K"], float), list(cam["dist"]) + [0.0] * 3
+    out = {"fl_x": K[0, 0], "fl_y": K[1, 1], "cx": K[0, 2] + 0.5, "cy": K[1, 2] + 0.5,
+           "w": cam["width"], "h": cam["height"], "k1": d[0], "k2": d[1], "p1": d[2], "p2": d[3]}
+    if d[4]:
+        out["k3"] = d[4]
+    return out
+
+
+def transforms_json(records) -> dict:
+    """nerfstudio's ``transforms.json``: shared intrinsics at the top, per-frame ones where they vary."""
+    intr = [_intrinsics_ns(r["camera"]) for r in records]
+    shared = all(i == intr[0] for i in intr)
+    out = {"camera_model": "OPENCV", **(intr[0] if shared else {})}
+    frames = []
+    for r, i in zip(records, intr):
+        frame = {"file_path": _image_name(r), "transform_matrix": camera_to_world_gl(r["camera"]["R"], r["camera"]["t"]).tolist()}
+        if "depth" in r["files"]:
+            frame["depth_file_path"] = r["files"]["depth"]["path"]
+        if not shared:
+            frame.update(i)
+        frames.append(frame)
+    out["frames"] = frames
+    return out
+
+
+def _colmap_camera(cam) -> tuple:
+    """``(model, width, height, params)`` in COLMAP's convention (principal point +0.5)."""
+    K, d = np.asarray(cam["K"], float), list(cam["dist"]) + [0.0] * 8
+    base = [K[0, 0], K[1, 1], K[0, 2] + 0.5, K[1, 2] + 0.5]
+    if any(d[4:8]):
+        return "FULL_OPENCV", cam["width"], cam["height"], tuple(base + d[:8])
+    return "OPENCV", cam["width"], cam["height"], tuple(base + d[:4])
+
+
+def colmap_text(records) -> dict:
+    """``cameras.txt``, ``images.txt`` and ``points3D.txt`` (text model, no 2D/3D points).
+
+    One camera per distinct set of intrinsics, numbered in frame order;
+    image names are relative to the dataset's ``frames/`` folder.
+    """
+    cameras, cam_lines, img_lines = {}, [], []
+    for image_id, r in enumerate(records, start=1):
+        cam = _colmap_camera(r["camera"])
+        if cam not in cameras:
+            cameras[cam] = len(cameras) + 1
+            cam_lines.append(" ".join([str(cameras[cam]), cam[0], str(cam[1]), str(cam[2])] + [repr(float(p)) for p in cam[3]]))
+        q = rotation_to_quaternion(r["camera"]["R"])
+        t = np.asarray(r["camera"]["t"], float)
+        name = Path(_image_name(r)).relative_to("frames").as_posix()
+        img_lines.append(" ".join([str(image_id)] + [repr(float(v)) for v in (*q, *t)] + [str(cameras[cam]), name]))
+        img_lines.append("")  # no 2D points
+    return {
+        "cameras.txt": "# Camera list with one line of data per camera:\n#   CAMERA_ID, MODEL, WIDTH, HEIGHT, PARAMS[]\n"
+                       f"# Number of cameras: {len(cameras)}\n" + "".join(line + "\n" for line in cam_lines),
+        "images.txt": "# Image list with two lines of data per image:\n#   IMAGE_ID, QW, QX, QY, QZ, TX, TY, TZ, CAMERA_ID, NAME\n"
+                      "#   POINTS2D[] as (X, Y, POINT3D_ID)\n"
+                      f"# Number of images: {len(records)}, mean observations per image: 0\n" + "".join(line + "\n" for line in img_lines),
+        "points3D.txt": "# 3D point list with one line of data per point:\n#   POINT3D_ID, X, Y, Z, R, G, B, ERROR, TRACK[] as (IMAGE_ID, POINT2D_IDX)\n"
+                        "# Number of points: 0, mean track length: 0\n",
+    }
+
+
+def scene_camera_json(records) -> dict:
+    """BOP's ``scene_camera.json``: per frame index, K, world-to-camera R and t (t in mm), depth scale."""
+    return {str(r["frame_index"]): {"cam_K": np.asarray(r["camera"]["K"], float).ravel().tolist(),
+                                    "cam_R_w2c": np.asarray(r["camera"]["R"], float).ravel().tolist(),
+                                    "cam_t_w2c": (np.asarray(r["camera"]["t"], float) * 1000.0).tolist(),
+                                    "depth_scale": DEPTH_SCALE_MM}
+            for r in records}
+
+
+def _write_if_changed(path: Path, text: str) -> bool:
+    if path.is_file() and path.read_bytes() == text.encode("utf-8"):
+        return False
+    write_text(path, text)
+    return True
+
+
+def _json_text(data) -> str:
+    return json.dumps(data, indent=2) + "\n"
+
+
+def write_exports(root, records) -> list[str]:
+    """Write ``transforms.json``, ``colmap/*.txt`` and ``scene_camera.json`` for ``records``.
+
+    Parameters
+    ----------
+    root : pathlib.Path
+        The dataset folder.
+    records : list of dict
+        Manifest records of the finished frames, in frame order.
+
+    Returns
+    -------
+    list of str
+        Notes for the summary (formats that cannot describe these cameras).
+    """
+    root = Path(root)
+    if not records:
+        return []
+    _write_if_changed(root / "scene_camera.json", _json_text(scene_camera_json(records)))
+    cams = [r["camera"] for r in records]
+    if any(c["model"] == "orthographic" or np.asarray(c["K"])[0][1] != 0 for c in cams):
+        return ["transforms.json and colmap/ not written: nerfstudio and COLMAP have no skew and no orthographic camera"]
+    _write_if_changed(root / "transforms.json", _json_text(transforms_json(records)))
+    for name, text in colmap_text(records).items():
+        _write_if_changed(root / "colmap" / name, text)
+    return []

@@ -1,0 +1,235 @@
+"""From a dataset config to validated frames.
+
+:func:`plan_dataset` reads the config, validates the ``[dataset]`` table and
+the rest of the keys, then builds and validates every frame's config (the
+frame config with that frame's sampled values set) before anything is
+rendered: an invalid sampled value is reported with its key and its frame.
+Frames are identified by their index alone; their values are recomputed
+from ``(seed, index)`` wherever they are needed.
+"""
+
+from __future__ import annotations
+
+import copy
+import hashlib
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+from pydantic import ValidationError
+
+from ..config import Config, LoadedConfig, key_part, read_toml, set_dotted, validate_dict, validation_lines
+from ..errors import ConfigError, KeyedError
+from . import sampling
+from .scene_diff import object_changes
+from .spec import DatasetCfg
+
+#: keys a dataset cannot vary, and why (a key, its parents and children are refused)
+FIXED_KEYS = {
+    "camera.width": "the image size is compiled into the render kernels: make one dataset per size",
+    "camera.height": "the image size is compiled into the render kernels: make one dataset per size",
+    "camera.model": "the camera model is compiled into the render kernels: make one dataset per model",
+    "scene.file": "the scene is loaded once per worker: make one dataset per scene",
+    "render": "render settings (spp, sampler, integrator, variant, threads, time slices) are fixed for a dataset",
+    "sensor.sensitivities": "the spectral sensitivities are compiled into the film",
+    "seed": "every frame already has its own seed, SeedSequence([seed, frame])",
+    "name": "the dataset has one name",
+    "outputs": "every frame writes the same outputs",
+    "dataset": "the dataset table cannot vary itself",
+}
+#: how many frames' problems to list before summarising the rest
+MAX_REPORTED_FRAMES = 3
+
+
+def stem(index: int) -> str:
+    """File stem of frame ``index``: ``000000``, ``000001``, ..."""
+    return f"{index:06d}"
+
+
+def _fixed_reason(key: str):
+    for fixed, why in FIXED_KEYS.items():
+        if key == fixed or key.startswith(fixed + ".") or fixed.startswith(key + "."):
+            return why
+    return None
+
+
+def _sha256_file(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+@dataclass(frozen=True)
+class DatasetPlan:
+    """Everything a worker needs to render any frame of the dataset (picklable).
+
+    Attributes
+    ----------
+    path : pathlib.Path
+        The config file, absolute (relative scene paths resolve against it).
+    raw : dict
+        The frame config: the TOML without its ``[dataset]`` table.
+    dataset : DatasetCfg
+        The validated ``[dataset]`` table.
+    seed : int
+        The root seed.
+    count : int
+        Number of frames.
+    name : str
+        The dataset's name (``name`` or the config file's stem).
+    timed, distorted : bool
+        Whether any frame needs the camera kernel's motion or distortion
+        branch: the kernel is built with them so that no frame recompiles.
+    varying_objects : tuple of int
+        Instance ids of the objects that differ from frame 0 in some frame;
+        every frame sets them (:meth:`Renderer.set_objects`) on a scene
+        loaded as frame 0, so a frame's scene is the same whatever the worker
+        rendered before it.
+    fingerprint : str
+        sha256 of the config and the scene file: a folder made from another
+        config is refused.
+    """
+
+    path: Path
+    raw: dict
+    dataset: DatasetCfg
+    seed: int
+    count: int
+    name: str
+    timed: bool
+    distorted: bool
+    varying_objects: tuple
+    fingerprint: str
+
+    def values(self, index: int) -> dict:
+        """Dotted key -> sampled value of frame ``index``."""
+        return sampling.frame_values(self.dataset, self.seed, index)
+
+    def frame(self, index: int) -> tuple[dict, LoadedConfig]:
+        """The sampled values and the validated config of frame ``index``."""
+        values = self.values(index)
+        return values, frame_config(self.path, self.raw, values)
+
+
+def frame_config(path: Path, raw: dict, values: dict) -> LoadedConfig:
+    """Validate the frame config ``raw`` with the dotted ``values`` set."""
+    frame = copy.deepcopy(raw)
+    for key, value in values.items():
+        try:
+            set_dotted(frame, key, value)
+        except KeyedError as e:
+            raise ConfigError(f"{path}: {e.key}: {e.message}")
+    return validate_dict(path, frame)
+
+
+def _split(path, line):
+    """``(key, message)`` of a ``path: key: message`` line, or ``None`` (a scene file's line)."""
+    prefix = f"{path}: "
+    if line.startswith(prefix) and ": " in line[len(prefix):]:
+        return tuple(line[len(prefix):].split(": ", 1))
+    return None
+
+
+def _frame_lines(path, index: int, values: dict, lines) -> list[str]:
+    """Put the frame into each line and, for a key that was not sampled, the related sampled values."""
+    out = []
+    for line in lines:
+        parts = _split(path, line)
+        if parts is None:  # a scene file's line names its own file and key
+            out.append(f"{line} (dataset frame {index})")
+            continue
+        key, message = parts
+        sampled = key in values or any(k.startswith(key + ".") or key.startswith(k + ".") for k in values)
+        related = {k: v for k, v in values.items() if k.split(".")[0] == key.split(".")[0]}
+        note = "" if sampled or not related else " (" + ", ".join(f"{k} = {v!r}" for k, v in related.items()) + ")"
+        out.append(f"{path}: {key}: frame {index}{note}: {message}")
+    return out
+
+
+def _report(path, count: int, bad: list) -> list[str]:
+    """The lines of the invalid frames: a problem every frame has is the config's, said once."""
+    everywhere = set.intersection(*(set(lines) for _, _, lines in bad)) if len(bad) == count else set()
+    out = sorted(everywhere, key=lambda line: bad[0][2].index(line))
+    shown = 0
+    for index, values, lines in bad:
+        rest = [line for line in lines if line not in everywhere]
+        if rest and shown < MAX_REPORTED_FRAMES:
+            out.extend(_frame_lines(path, index, values, rest))
+            shown += 1
+    hidden = sum(1 for _, _, lines in bad if any(line not in everywhere for line in lines)) - shown
+    if hidden > 0:
+        out.append(f"{path}: dataset: {hidden + shown} of {count} frames are invalid (the first {shown} are listed)")
+    return out
+
+
+def fingerprint(path: Path, raw: dict, scene_file: Path) -> str:
+    """sha256 of the config's content and the scene file's bytes."""
+    scene = _sha256_file(scene_file) if scene_file.is_file() else None
+    text = json.dumps({"config": raw, "scene_sha256": scene}, sort_keys=True, default=str)
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()
+
+
+def _moving(loaded) -> bool:
+    return loaded.scene is not None and any(any(o.velocity_mps) for o in loaded.scene.objects)
+
+
+def plan_dataset(path) -> DatasetPlan:
+    """Read and validate a dataset config and every one of its frames.
+
+    Raises
+    ------
+    ConfigError
+        One ``file: key: message`` line per problem; a frame's problem also
+        names the frame (``file: key: frame 12: message``).
+    """
+    from ..frame import FrameRenderer
+
+    path = Path(path)
+    raw = read_toml(path)
+    if "dataset" not in raw:
+        raise ConfigError(f"{path}: dataset: required by 'render dataset' (a [dataset] table with frames, vary or sweep)")
+    try:
+        cfg = Config.model_validate(raw)
+    except ValidationError as e:
+        raise ConfigError(validation_lines(path, e))
+    ds = cfg.dataset
+    lines = []
+    for table in ("vary", "sweep"):
+        for key in getattr(ds, table):
+            why = _fixed_reason(key)
+            if why:
+                lines.append(f"{path}: dataset.{table}.{key_part(key)}: cannot vary: {why}")
+    if lines:
+        raise ConfigError(lines)
+
+    base = {k: v for k, v in raw.items() if k != "dataset"}
+    count = sampling.frame_count(ds)
+    first_scene, bad_frames, timed, distorted, varying = None, [], False, False, set()
+    for index in range(count):
+        values = sampling.frame_values(ds, cfg.seed, index)
+        try:
+            loaded = frame_config(path, base, values)
+            if loaded.scene is not None:
+                if first_scene is None:
+                    first_scene = loaded.scene
+                else:
+                    varying.update(object_changes(first_scene, loaded.scene))
+        except ConfigError as e:
+            bad_frames.append((index, values, e.lines))
+            continue
+        except KeyedError as e:
+            bad_frames.append((index, values, [f"{path}: {e.key}: {e.message}"]))
+            continue
+        exposure, line_time = FrameRenderer._shutter(loaded)
+        cam = loaded.camera
+        timed = timed or cam.has_motion or line_time > 0 or (_moving(loaded) and exposure > 0)
+        distorted = distorted or cam.has_distortion
+    if bad_frames:
+        raise ConfigError(_report(path, count, bad_frames))
+
+    abs_path = path.resolve()
+    return DatasetPlan(path=abs_path, raw=base, dataset=ds, seed=cfg.seed, count=count, name=cfg.name or path.stem,
+                       timed=timed, distorted=distorted, varying_objects=tuple(sorted(varying)),
+                       fingerprint=fingerprint(abs_path, raw, Path(loaded.cfg.scene.file)))

@@ -1,0 +1,137 @@
+"""The ``[dataset]`` table: how many frames, what varies per frame, what is swept.
+
+Every key of ``vary`` and ``sweep`` is a dotted config key (quoted in TOML,
+``"camera.lens.f_number"``). ``vary`` takes exactly one distribution per key:
+
+``uniform = [lo, hi]``
+    Uniform on ``[lo, hi)``; ``lo`` and ``hi`` may be equal-length lists
+    (element-wise, e.g. an object position).
+``log_uniform = [lo, hi]``
+    ``exp`` of a uniform on ``[ln lo, ln hi)``, ``0 < lo``.
+``normal = [mean, sigma]``
+    Gaussian, ``sigma >= 0``; means and sigmas may be lists.
+``choice = [a, b, ...]``
+    One of the values, each with the same probability (any TOML values).
+``orbit = { target, radius, azimuth_deg, elevation_deg }``
+    Only for ``camera.position``: a point on a spherical cap around
+    ``target`` (metres), uniform in azimuth and in *area* on the cap
+    (sin(elevation) uniform), at a distance uniform in ``radius`` (metres).
+    Each of ``radius``, ``azimuth_deg`` and ``elevation_deg`` is a number
+    (fixed) or ``[lo, hi]``. The pole is world +y; azimuth 0 is on the +z
+    side of the target, growing towards +x. Sets ``camera.look_at = target``.
+
+``sweep`` maps keys to lists of values; the grid is their product (the last
+key changes fastest). Without ``frames`` the dataset is one frame per grid
+point; with ``frames`` it walks the grid ``frames`` times (frame ``i`` takes
+grid point ``i mod G``), ``frames x G`` frames in all.
+"""
+
+from __future__ import annotations
+
+from typing import Annotated, Any, Optional, Union
+
+from pydantic import BaseModel, ConfigDict, Field, model_validator
+
+Vec3 = Annotated[list[float], Field(min_length=3, max_length=3)]
+Value = Union[float, Annotated[list[float], Field(min_length=1)]]
+Pair = Annotated[list[Value], Field(min_length=2, max_length=2)]
+
+
+class Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", strict=True, allow_inf_nan=False)
+
+
+def _as_list(v) -> list[float]:
+    return v if isinstance(v, list) else [v]
+
+
+def _check_pair(pair, what: str):
+    """Both ends numbers or both lists of the same length; returns ([lo...], [hi...])."""
+    a, b = pair
+    if isinstance(a, list) != isinstance(b, list) or len(_as_list(a)) != len(_as_list(b)):
+        raise ValueError(f"{what}: both ends must be numbers or lists of the same length (got {pair})")
+    return _as_list(a), _as_list(b)
+
+
+Span = Union[float, Annotated[list[float], Field(min_length=2, max_length=2)]]
+
+
+def span(v) -> tuple[float, float]:
+    """``(lo, hi)`` of a fixed number or a ``[lo, hi]`` pair."""
+    return (v, v) if isinstance(v, float) else (v[0], v[1])
+
+
+class Orbit(Strict):
+    target: Vec3
+    radius: Span
+    azimuth_deg: Span = 0.0
+    elevation_deg: Span = 0.0
+
+    @model_validator(mode="after")
+    def _ranges(self):
+        r0, r1 = span(self.radius)
+        if not 0 < r0 <= r1:
+            raise ValueError(f"radius must be > 0 with lo <= hi (got {self.radius})")
+        e0, e1 = span(self.elevation_deg)
+        if not -90 < e0 <= e1 < 90:
+            raise ValueError(f"elevation_deg must lie in (-90, 90) with lo <= hi (got {self.elevation_deg})")
+        a0, a1 = span(self.azimuth_deg)
+        if a0 > a1:
+            raise ValueError(f"azimuth_deg needs lo <= hi (got {self.azimuth_deg})")
+        return self
+
+
+DISTRIBUTIONS = ("uniform", "log_uniform", "normal", "choice", "orbit")
+
+
+class Vary(Strict):
+    """One distribution (exactly one of the fields)."""
+
+    uniform: Optional[Pair] = None
+    log_uniform: Optional[Pair] = None
+    normal: Optional[Pair] = None
+    choice: Optional[Annotated[list[Any], Field(min_length=1)]] = None
+    orbit: Optional[Orbit] = None
+
+    @property
+    def kind(self) -> str:
+        return next(k for k in DISTRIBUTIONS if getattr(self, k) is not None)
+
+    @model_validator(mode="after")
+    def _one(self):
+        given = [k for k in DISTRIBUTIONS if getattr(self, k) is not None]
+        if len(given) != 1:
+            raise ValueError(f"give exactly one of {', '.join(DISTRIBUTIONS)} (got {', '.join(given) or 'none'})")
+        kind = given[0]
+        if kind in ("uniform", "log_uniform"):
+            lo, hi = _check_pair(getattr(self, kind), kind)
+            if any(a > b for a, b in zip(lo, hi)):
+                raise ValueError(f"{kind} needs lo <= hi (got {getattr(self, kind)})")
+            if kind == "log_uniform" and min(lo) <= 0:
+                raise ValueError(f"log_uniform needs lo > 0 (got {self.log_uniform})")
+        elif kind == "normal":
+            _, sigma = _check_pair(self.normal, "normal")
+            if min(sigma) < 0:
+                raise ValueError(f"normal is [mean, sigma] with sigma >= 0 (got {self.normal})")
+        return self
+
+
+class DatasetCfg(Strict):
+    frames: Optional[Annotated[int, Field(ge=1, le=10_000_000)]] = None
+    vary: dict[str, Vary] = {}
+    sweep: dict[str, Annotated[list[Any], Field(min_length=1)]] = {}
+
+    @model_validator(mode="after")
+    def _keys(self):
+        both = sorted(set(self.vary) & set(self.sweep))
+        if both:
+            raise ValueError(f"{both[0]!r} is both varied and swept")
+        if self.frames is None and not self.sweep:
+            raise ValueError("give frames (or a sweep, whose grid sets the number of frames)")
+        for key, v in self.vary.items():
+            if v.orbit is not None and key != "camera.position":
+                raise ValueError(f"orbit places the camera: use it for 'camera.position' (got {key!r})")
+        if "camera.position" in self.vary and self.vary["camera.position"].orbit is not None:
+            if "camera.look_at" in self.vary or "camera.look_at" in self.sweep:
+                raise ValueError("camera.look_at is set by the orbit of camera.position: do not vary it too")
+        return self

@@ -1,0 +1,121 @@
+"""Render one frame of a dataset: the scene is loaded once per process.
+
+:func:`render_job` is what every runner calls (in this process, in a local
+worker process or on a Dask worker). The first frame a process renders loads
+the scene, always as frame 0 shows it; then every frame changes only data:
+the camera through :meth:`~render.engine.renderer.Renderer.set_camera` and
+the varied objects through :meth:`~render.engine.renderer.Renderer.set_objects`
+(``dr.opaque`` and ``mi.traverse`` values, so no kernel is compiled again).
+Setting the varied objects in every frame, from the same load-time scene,
+makes a frame's scene (down to the last bit of a re-posed mesh vertex)
+independent of the frames the worker rendered before. After
+``recycle_after`` frames a long-lived process drops its scene and loads it
+anew, so memory cannot grow without bound.
+"""
+
+from __future__ import annotations
+
+import gc
+import hashlib
+import shutil
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+from .exporters import depth_png_mm
+from .plan import stem as frame_stem
+
+_lock = threading.Lock()  # one render at a time per process (Dask may run several tasks in threads)
+_state = None  # the loaded scene of this process
+
+
+class _State:
+    """A process's loaded scene: for which dataset, and how many frames it rendered."""
+
+    def __init__(self, plan, threads):
+        from ..frame import FrameRenderer
+
+        _, loaded = plan.frame(0)
+        self.fingerprint = plan.fingerprint
+        self.frame_renderer = FrameRenderer(loaded, timed=plan.timed, distorted=plan.distorted)
+        if threads:  # a worker's share of the cores; the metadata keeps the config's value
+            from ..engine.setup import start
+
+            start(loaded.cfg.render.variant, threads)
+        self.frames = 0
+
+
+def _renderer(plan, threads, recycle_after):
+    global _state
+    if _state is not None and (_state.fingerprint != plan.fingerprint or recycle_after and _state.frames >= recycle_after):
+        _state = None
+        gc.collect()
+    if _state is None:
+        _state = _State(plan, threads)
+    return _state
+
+
+def _sha256(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def render_job(plan, index: int, out_root=None, threads=None, recycle_after=None) -> dict:
+    """Render frame ``index`` of ``plan`` and write its files.
+
+    Parameters
+    ----------
+    plan : render.dataset.plan.DatasetPlan
+    index : int
+        Frame number.
+    out_root : str or pathlib.Path, optional
+        The dataset folder (files go to ``frames/`` and ``depth/``). ``None``
+        (a Dask worker that may not share the client's disk): the files are
+        written to a private temporary folder and returned as bytes.
+    threads : int, optional
+        Dr.Jit threads for this process (``None``: the config's ``render.threads``).
+    recycle_after : int, optional
+        Reload the scene after this many frames (``None``: never).
+
+    Returns
+    -------
+    dict
+        The frame's manifest record (``stem``, ``frame_index``, ``seed``,
+        ``frame_seed``, ``sampled``, ``files`` with sha256, ``camera``,
+        ``seconds``), plus ``data`` (relative path -> bytes) when
+        ``out_root`` is ``None``.
+    """
+    with _lock:
+        t0 = time.perf_counter()
+        values, loaded = plan.frame(index)
+        state = _renderer(plan, threads, recycle_after)
+        if plan.varying_objects:
+            scene = loaded.scene
+            state.frame_renderer.renderer.set_objects(
+                {iid: (scene.objects[iid - 1], scene.material_of(scene.objects[iid - 1])) for iid in plan.varying_objects})
+        root = Path(out_root) if out_root is not None else Path(tempfile.mkdtemp(prefix="render-frame-"))
+        try:
+            stem = frame_stem(index)
+            extra = {"dataset": {"name": plan.name, "frames": plan.count, "sampled": values}}
+            result = state.frame_renderer.render(loaded, root / "frames", stem, index, extra_metadata=extra)
+            files = dict(result["files"])
+            files["depth"] = root / "depth" / f"{stem}.png"
+            depth_png_mm(files["depth"], result["ground_truth"]["Z"])
+            state.frames += 1
+            meta = result["metadata"]
+            record = {
+                "stem": stem,
+                "frame_index": index,
+                "seed": plan.seed,
+                "frame_seed": meta["frame_seed"],
+                "sampled": values,
+                "files": {kind: {"path": p.relative_to(root).as_posix(), "sha256": _sha256(p)} for kind, p in files.items()},
+                "camera": {k: meta["camera"][k] for k in ("model", "width", "height", "K", "dist", "R", "t")},
+            }
+            if out_root is None:
+                record["data"] = {p.relative_to(root).as_posix(): p.read_bytes() for p in files.values()}
+            record["seconds"] = round(time.perf_counter() - t0, 3)
+            return record
+        finally:
+            if out_root is None:
+                shutil.rmtree(root, ignore_errors=True)

@@ -1,0 +1,129 @@
+"""The camera equation: scene radiance to photons per pixel per second.
+
+Irradiance on the sensor at a pixel whose chief ray leaves the lens at the
+angle ``theta`` to the optical axis (image side)::
+
+    E = pi L T / (4 N^2) * cos^4(theta) * RI(r)
+
+``L`` radiance (W m^-2 sr^-1), ``T`` lens transmittance, ``N`` the
+f-number used for photometry (:func:`photometric_f_number`), ``RI`` the
+optional optical-vignetting polynomial (:func:`relative_illumination`).
+A pixel of area ``A`` collects ``E A t`` joules in an exposure ``t``, i.e.
+``E A t / (h c / lambda)`` photons at wavelength ``lambda``; how a rendered
+channel maps to photons is :mod:`render.sensor.channels`.
+
+``tan(theta)`` is the distance of the pixel from the principal point on the
+sensor divided by the lens-sensor distance, i.e. the length of
+``K^-1 (u, v, 1)`` minus its z: ``fx != fy``, skew and an off-centre
+principal point all enter through ``K``. For a distorting lens this is the
+image-side angle (the pixel's own position, not the undistorted ray), which
+is the angle the exit pupil is seen under. An orthographic camera is a
+telecentric lens: every chief ray is parallel to the axis, ``theta = 0``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..camera import thin_lens
+
+#: f-number for the photometry of a pinhole or orthographic camera when
+#: ``[sensor] f_number`` is not given (a pinhole has no aperture to speak of)
+DEFAULT_F_NUMBER = 2.8
+
+
+def photometric_f_number(cam, sensor) -> tuple[float, str]:
+    """The f-number ``N`` of the camera equation and where it came from.
+
+    A thin lens uses its working (image-space) f-number ``N_w = N s_i / f``:
+    the sensor sits at ``s_i``, not at ``f``, when the lens is focused at
+    ``s_o``, so the cone of light reaching it is narrower than ``f / A``
+    suggests (``N_w = N`` for focus at infinity). Pinhole and orthographic
+    cameras take ``[sensor] f_number`` (default :data:`DEFAULT_F_NUMBER`).
+
+    Parameters
+    ----------
+    cam : render.camera.model.CameraModel
+    sensor : render.config.SensorCfg
+
+    Returns
+    -------
+    N : float
+    source : str
+        A short note for the metadata.
+    """
+    if cam.model == "thin_lens":
+        s_i = thin_lens.image_distance(cam.focal_length_m, cam.focus_distance_m)
+        return cam.f_number * s_i / cam.focal_length_m, "camera.lens.f_number x s_i / f (working f-number)"
+    if sensor.f_number is not None:
+        return float(sensor.f_number), "sensor.f_number"
+    return DEFAULT_F_NUMBER, "default for a pinhole/orthographic camera"
+
+
+def irradiance_per_radiance(f_number: float, transmittance: float) -> float:
+    """``pi T / (4 N^2)``: on-axis irradiance (W m^-2) per unit radiance (W m^-2 sr^-1)."""
+    return math.pi * transmittance / (4.0 * f_number * f_number)
+
+
+def cos4(cam) -> np.ndarray:
+    """Natural vignetting ``cos^4(theta)`` of every pixel, float32 (H, W).
+
+    ``theta`` from ``(x, y, 1) = K^-1 (u, v, 1)``: ``cos^2 = 1 / (1 + x^2 + y^2)``.
+    All ones for an orthographic (telecentric) camera.
+    """
+    H, W = cam.height, cam.width
+    if cam.model == "orthographic":
+        return np.ones((H, W), np.float32)
+    K = np.asarray(cam.K, float)
+    fx, s, cx, fy, cy = K[0, 0], K[0, 1], K[0, 2], K[1, 1], K[1, 2]
+    y = (np.arange(H, dtype=np.float64) - cy) / fy
+    u = np.arange(W, dtype=np.float64)
+    x = (u[None, :] - cx - s * y[:, None]) / fx
+    c2 = 1.0 / (1.0 + x * x + (y * y)[:, None])
+    return (c2 * c2).astype(np.float32)
+
+
+def radial_coordinate(cam) -> np.ndarray:
+    """``r`` of the optical-vignetting polynomial, float64 (H, W).
+
+    Distance from the principal point in pixels divided by half the image
+    diagonal ``hypot(W, H) / 2``.
+    """
+    H, W = cam.height, cam.width
+    cx, cy = cam.K[0, 2], cam.K[1, 2]
+    du = np.arange(W, dtype=np.float64) - cx
+    dv = np.arange(H, dtype=np.float64) - cy
+    return np.hypot(du[None, :], dv[:, None]) / (0.5 * math.hypot(W, H))
+
+
+def polynomial(r, coefficients) -> np.ndarray:
+    """``1 + a1 r^2 + a2 r^4 + ...`` for ``coefficients = [a1, a2, ...]``."""
+    r2 = np.asarray(r, float) ** 2
+    out = np.ones_like(r2)
+    power = np.ones_like(r2)
+    for a in coefficients:
+        power = power * r2
+        out = out + a * power
+    return out
+
+
+def relative_illumination(cam, vignetting) -> np.ndarray:
+    """Irradiance relative to the on-axis value, float32 (H, W).
+
+    ``cos^4(theta)`` when ``vignetting.natural`` times the optical-vignetting
+    polynomial ``vignetting.relative_illumination`` (empty = 1).
+    """
+    out = cos4(cam) if vignetting.natural else np.ones((cam.height, cam.width), np.float32)
+    if vignetting.relative_illumination:
+        out = out * polynomial(radial_coordinate(cam), vignetting.relative_illumination).astype(np.float32)
+    return out
+
+
+def polynomial_minimum(cam, coefficients) -> tuple[float, float]:
+    """Smallest value of the polynomial over the pixel centres and the ``r`` where it occurs."""
+    r = radial_coordinate(cam)
+    p = polynomial(r, coefficients)
+    i = int(np.argmin(p))
+    return float(p.flat[i]), float(r.flat[i])

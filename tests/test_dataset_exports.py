@@ -1,0 +1,222 @@
+"""A dataset of known emissive points: per-frame labels and the exports agree with OpenCV, pycolmap and the formats' conventions.
+
+Six small emissive spheres at known world points are rendered by
+``render dataset`` from five orbiting poses with fx != fy (fx drawn per
+frame, so the intrinsics vary), an off-centre principal point and
+Brown-Conrady distortion (k1 drawn per frame). For every frame:
+
+* ``cv2.projectPoints`` with the frame's JSON (K, dist, R, t) lands on the
+  radiance-weighted centroid of each sphere's image within 0.15 px (the
+  acceptance criterion). Error budget, as in the core projection test: the
+  perspective shift of a sphere's image centre, fx alpha^2 tan(theta)
+  sec^2(theta) ~ 130 (0.045 / 2.6)^2 0.35 ~ 0.014 px; pixel discretisation
+  of a ~4.5 px disc ~0.015 px; Monte Carlo noise of the edge pixels at 64
+  spp ~0.005 px; distortion varies by < 1e-3 over a sphere's image, so its
+  curvature moves the centroid by far less. Measured: at most ~0.03 px.
+* ``transforms.json`` holds the same camera in nerfstudio's conventions
+  (camera-to-world, OpenGL axes: +y up, looking down -z; principal point
+  +0.5 because nerfstudio samples pixel centres at i + 0.5) and per-frame
+  intrinsics, since fx varies.
+* the COLMAP model read by ``pycolmap`` has the same pose, and pycolmap's
+  own projection (OPENCV model, pixel centres at i + 0.5) equals
+  ``cv2.projectPoints`` + 0.5 to 1e-6 px.
+* BOP's ``scene_camera.json`` has K, R and t in millimetres, and the 16-bit
+  depth PNG is the EXR's planar depth Z in millimetres, rounded.
+* the manifest has one line per frame with the files' sha256.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+
+import cv2
+import numpy as np
+import pycolmap
+import pytest
+
+from render.dataset.run import run_dataset
+from render.io.exr import read_exr
+
+from .conftest import write
+
+WIDTH, HEIGHT = 128, 96
+FRAMES = 5
+RADIUS_M = 0.045
+#: acceptance criterion (issue 4); budget in the module docstring
+CENTROID_TOL_PX = 0.15
+#: half-size (px) of the window summed around each sphere: its ~4.5 px image and a margin
+WINDOW = 5
+TARGET = np.array([0.05, -0.1, 0.0])
+
+
+def sphere_centres() -> np.ndarray:
+    """Six world points on a jittered 3 x 2 grid, alternately 0.25 m in front and behind (m)."""
+    gx, gy = np.meshgrid(np.linspace(-0.8, 0.8, 3), np.linspace(-0.35, 0.35, 2))
+    jitter = np.random.default_rng(11).uniform(-0.05, 0.05, (6, 3))
+    return np.stack([gx.ravel(), gy.ravel(), np.tile([0.25, -0.25], 3)], axis=1) + jitter + TARGET
+
+
+@pytest.fixture(scope="module")
+def dataset(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("points")
+    scene = "".join(f"""
+[[objects]]
+name = "s{i}"
+shape = "sphere"
+radius = {RADIUS_M}
+position = [{p[0]!r}, {p[1]!r}, {p[2]!r}]
+emitter = {{ radiance = [1.0, 1.0, 1.0] }}
+""" for i, p in enumerate(sphere_centres().tolist()))
+    write(tmp / "points.toml", scene)
+    config = write(tmp / "points_dataset.toml", f"""
+        seed = 7
+        [scene]
+        file = "points.toml"
+        [camera]
+        width = {WIDTH}
+        height = {HEIGHT}
+        fx = 130.0
+        fy = 121.0
+        cx = 61.3
+        cy = 49.1
+        up = [0.0, 1.0, 0.0]
+        [camera.distortion]
+        k1 = -0.1
+        k2 = 0.02
+        p1 = 0.0015
+        p2 = -0.001
+        [render]
+        spp = 64
+        max_depth = 1     # only the emitters, seen directly
+        [dataset]
+        frames = {FRAMES}
+        [dataset.vary]
+        "camera.position" = {{ orbit = {{ target = {TARGET.tolist()}, radius = [2.5, 2.8], azimuth_deg = [-20.0, 20.0], elevation_deg = [-12.0, 12.0] }} }}
+        "camera.fx" = {{ uniform = [124.0, 136.0] }}
+        "camera.distortion.k1" = {{ uniform = [-0.15, -0.05] }}
+        """)
+    out = tmp / "out"
+    summary = run_dataset(config, out, quiet=True)
+    assert summary.rendered == FRAMES and not summary.failed
+    frames = [json.loads((out / "frames" / f"{i:06d}.json").read_text()) for i in range(FRAMES)]
+    return out, frames
+
+
+def cv_projection(cam, points):
+    rvec, _ = cv2.Rodrigues(np.asarray(cam["R"]))
+    return cv2.projectPoints(points, rvec, np.asarray(cam["t"]), np.asarray(cam["K"]), np.asarray(cam["dist"]))[0][:, 0]
+
+
+def test_frames_vary_pose_and_intrinsics(dataset):
+    _, frames = dataset
+    fx = [f["camera"]["K"][0][0] for f in frames]
+    k1 = [f["camera"]["dist"][0] for f in frames]
+    centres = [-np.asarray(f["camera"]["R"]).T @ np.asarray(f["camera"]["t"]) for f in frames]
+    assert np.ptp(fx) > 2.0 and np.ptp(k1) > 0.02
+    assert min(np.linalg.norm(a - b) for i, a in enumerate(centres) for b in centres[:i]) > 0.05
+    for f in frames:
+        K = np.asarray(f["camera"]["K"])
+        assert K[1, 1] == 121.0 and K[0, 0] != K[1, 1]
+        sampled = f["dataset"]["sampled"]
+        assert sampled["camera.fx"] == K[0, 0] and sampled["camera.distortion.k1"] == f["camera"]["dist"][0]
+        assert sampled["camera.look_at"] == TARGET.tolist()
+        # the orbit keeps the camera at its radius from the target
+        assert 2.5 <= np.linalg.norm(np.asarray(sampled["camera.position"]) - TARGET) <= 2.8
+
+
+def test_opencv_projection_hits_rendered_centroids(dataset):
+    out, frames = dataset
+    points = sphere_centres()
+    for i, f in enumerate(frames):
+        expected = cv_projection(f["camera"], points)
+        assert np.all((expected > WINDOW + 1) & (expected < [WIDTH - WINDOW - 2, HEIGHT - WINDOW - 2]))
+        exr = read_exr(out / "frames" / f"{i:06d}.exr")
+        lum = (exr["R"] + exr["G"] + exr["B"]) / 3.0
+        total = 0.0
+        for u, v in expected:
+            u0, v0 = int(round(u)), int(round(v))
+            vv, uu = np.mgrid[v0 - WINDOW:v0 + WINDOW + 1, u0 - WINDOW:u0 + WINDOW + 1]
+            w = lum[vv, uu]
+            total += w.sum()
+            err = np.hypot((w * uu).sum() / w.sum() - u, (w * vv).sum() / w.sum() - v)
+            assert err < CENTROID_TOL_PX, (i, u, v, err)
+        # all the light is in the windows: no sphere missing or misplaced
+        assert total == pytest.approx(lum.sum(), rel=1e-6)
+
+
+def test_transforms_json_carries_the_same_cameras(dataset):
+    out, frames = dataset
+    tj = json.loads((out / "transforms.json").read_text())
+    assert tj["camera_model"] == "OPENCV" and len(tj["frames"]) == FRAMES
+    for f, t in zip(frames, tj["frames"]):
+        cam = f["camera"]
+        R, tvec, K, dist = (np.asarray(cam[k]) for k in ("R", "t", "K", "dist"))
+        c2w = np.asarray(t["transform_matrix"])
+        np.testing.assert_allclose(c2w[3], [0, 0, 0, 1])
+        # camera centre; OpenGL camera axes: x right, y up (= -OpenCV y), looking down -z (= OpenCV +z)
+        np.testing.assert_allclose(c2w[:3, 3], -R.T @ tvec, atol=1e-12)
+        np.testing.assert_allclose(c2w[:3, 0], R[0], atol=1e-12)
+        np.testing.assert_allclose(c2w[:3, 1], -R[1], atol=1e-12)
+        np.testing.assert_allclose(-c2w[:3, 2], R[2], atol=1e-12)
+        # per-frame intrinsics (fx varies); nerfstudio's pixel centres are at i + 0.5
+        assert (t["fl_x"], t["fl_y"], t["cx"], t["cy"]) == (K[0, 0], K[1, 1], K[0, 2] + 0.5, K[1, 2] + 0.5)
+        assert (t["w"], t["h"]) == (WIDTH, HEIGHT)
+        assert [t["k1"], t["k2"], t["p1"], t["p2"]] == dist[:4].tolist()
+        assert t["file_path"] == f"frames/{f['frame_index']:06d}.png" and (out / t["file_path"]).is_file()
+        assert t["depth_file_path"] == f"depth/{f['frame_index']:06d}.png"
+
+
+def test_colmap_model_read_by_pycolmap(dataset):
+    out, frames = dataset
+    rec = pycolmap.Reconstruction(str(out / "colmap"))
+    images = {im.name: im for im in rec.images.values()}
+    assert len(images) == FRAMES and len(rec.points3D) == 0
+    points = sphere_centres()
+    for f in frames:
+        cam = f["camera"]
+        im = images[f"{f['frame_index']:06d}.png"]
+        pose = im.cam_from_world()
+        np.testing.assert_allclose(pose.rotation.matrix(), cam["R"], atol=1e-12)
+        np.testing.assert_allclose(pose.translation, cam["t"], atol=1e-12)
+        camera = rec.cameras[im.camera_id]
+        assert camera.model_name == "OPENCV" and (camera.width, camera.height) == (WIDTH, HEIGHT)
+        # pycolmap's own projection (pose + OPENCV distortion) against OpenCV's, half a pixel apart
+        ours = np.array([im.project_point(p) for p in points])
+        np.testing.assert_allclose(ours, cv_projection(cam, points) + 0.5, atol=1e-6)
+    # one camera per distinct intrinsics: fx is drawn per frame
+    assert len(rec.cameras) == FRAMES
+
+
+def test_bop_scene_camera_and_depth(dataset):
+    out, frames = dataset
+    sc = json.loads((out / "scene_camera.json").read_text())
+    assert sorted(sc, key=int) == [str(i) for i in range(FRAMES)]
+    for f in frames:
+        cam, entry = f["camera"], sc[str(f["frame_index"])]
+        np.testing.assert_array_equal(np.reshape(entry["cam_K"], (3, 3)), cam["K"])
+        np.testing.assert_array_equal(np.reshape(entry["cam_R_w2c"], (3, 3)), cam["R"])
+        np.testing.assert_allclose(entry["cam_t_w2c"], np.asarray(cam["t"]) * 1000.0, rtol=1e-15)
+        assert entry["depth_scale"] == 1.0
+        depth = cv2.imread(str(out / "depth" / f"{f['frame_index']:06d}.png"), cv2.IMREAD_UNCHANGED)
+        assert depth.dtype == np.uint16 and depth.shape == (HEIGHT, WIDTH)
+        z = read_exr(out / "frames" / f"{f['frame_index']:06d}.exr")["Z"]
+        hit = np.isfinite(z)
+        assert 6 * 4 < hit.sum() < 6 * 40  # six small discs
+        np.testing.assert_array_equal(depth[hit], np.rint(z[hit] * 1000.0))
+        assert np.all(depth[~hit] == 0)
+        # the depth is each sphere's front surface: its centre's camera z minus up to a radius
+        zc = (sphere_centres() @ np.asarray(cam["R"]).T + cam["t"])[:, 2]
+        assert depth[hit].min() >= 1000 * (zc.min() - RADIUS_M) - 1 and depth[hit].max() <= 1000 * zc.max() + 1
+
+
+def test_manifest_one_line_per_frame_with_hashes(dataset):
+    out, frames = dataset
+    lines = (out / "manifest.jsonl").read_text().splitlines()
+    records = [json.loads(line) for line in lines]
+    assert [r["frame_index"] for r in records] == list(range(FRAMES))
+    for r, f in zip(records, frames):
+        assert r["stem"] == f"{r['frame_index']:06d}" and r["seed"] == 7 and r["sampled"] == f["dataset"]["sampled"]
+        assert set(r["files"]) == {"exr", "png", "json", "depth"} and r["seconds"] > 0
+        for entry in r["files"].values():
+            assert hashlib.sha256((out / entry["path"]).read_bytes()).hexdigest() == entry["sha256"]

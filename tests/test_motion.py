@@ -1,0 +1,169 @@
+"""Moving objects: time slices reuse one kernel, slice count, ground truth, config.
+
+The scene is the emissive half-plane of :mod:`tests.test_rolling_shutter`
+moving sideways at ``v`` in front of a still camera: every point of it is at
+depth ``d``, so its image moves at exactly ``fx v / d`` px/s (textbook
+pinhole projection), the number the automatic slice count must use.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+
+import drjit as dr
+import numpy as np
+import pytest
+
+from render import cli
+from render.sensor.rolling_shutter import SLICE_MOTION_PX
+from tests.conftest import write
+from tests.test_rolling_shutter import (CX, DEPTH_M, FX, HEIGHT, LINE_TIME_S, SPEED_MPS, SPP, half_plane_scene, render,
+                                        renderer)
+
+EXPOSURE_S = 1e-4
+EDGE_X = -0.17
+
+
+def moving_edge(tmp_path, **kw):
+    return renderer(tmp_path, half_plane_scene(EDGE_X, "rectangle", (SPEED_MPS, 0.0, 0.0)),
+                    line_time_s=LINE_TIME_S, exposure_s=EXPOSURE_S, **kw)
+
+
+def jit_launches(fn) -> list[dict]:
+    """The JIT kernels (not memsets or reductions) that ``fn()`` launches, in order."""
+    dr.set_flag(dr.JitFlag.KernelHistory, True)
+    dr.kernel_history()  # reading the history clears it
+    try:
+        fn()
+        return [k for k in dr.kernel_history() if k["type"] == dr.KernelType.JIT]
+    finally:
+        dr.set_flag(dr.JitFlag.KernelHistory, False)
+
+
+def test_time_slices_reuse_the_compiled_kernel(tmp_path):
+    r = moving_edge(tmp_path, render_extra={"time_slices": 4})
+    few = jit_launches(lambda: render(r))
+    r.time_slices = 8
+    r.set_camera(r.camera, EXPOSURE_S, LINE_TIME_S)
+    many = jit_launches(lambda: render(r))
+    assert r.slices.count == 8
+
+    def megakernel(launches):
+        return [k for k in launches if k["operation_count"] == max(x["operation_count"] for x in launches)]
+
+    # the path tracer ran once per slice (one pass each), always the same kernel
+    assert len(megakernel(few)) == 4 and len(megakernel(many)) == 8
+    assert len({k["hash"] for k in megakernel(few) + megakernel(many)}) == 1
+    # within the first frame each kernel compiles at most once: repeats are cache hits
+    seen = set()
+    for k in few:
+        if k["hash"] in seen:
+            assert k["cache_hit"], "a slice recompiled a kernel"
+        seen.add(k["hash"])
+    # twice the slices need no kernel the first frame did not have, and compile nothing
+    assert {k["hash"] for k in many} == {k["hash"] for k in few}
+    assert all(k["cache_hit"] for k in many)
+    print(f"{len(few)} launches of {len(seen)} kernels for 4 slices, {len(many)} for 8; "
+          f"{sum(not k['cache_hit'] for k in few)} compiled (or loaded from disk) in the first frame, 0 in the second")
+
+
+def test_auto_slice_count_follows_the_image_speed(tmp_path):
+    duration = (HEIGHT - 1) * LINE_TIME_S + EXPOSURE_S
+    motion_px = FX * SPEED_MPS * duration / DEPTH_M  # image speed fx v / d times the frame's length
+    r = moving_edge(tmp_path, render_extra={"max_time_slices": 1000})
+    assert r.slices.count == math.ceil(motion_px / SLICE_MOTION_PX)
+    # float tolerance: the speed is sampled from projected points
+    assert r.slices.motion_px <= SLICE_MOTION_PX * (1 + 1e-9)
+    capped = moving_edge(tmp_path, render_extra={"max_time_slices": 10})
+    assert capped.slices.count == 10
+    assert capped.slices.motion_px == pytest.approx(motion_px / 10, rel=1e-9)
+    fixed = moving_edge(tmp_path, render_extra={"time_slices": 5})
+    assert fixed.slices.count == 5
+
+
+def test_still_scene_renders_one_slice(tmp_path):
+    r = renderer(tmp_path, half_plane_scene(EDGE_X), line_time_s=LINE_TIME_S, exposure_s=EXPOSURE_S,
+                 camera_velocity=(SPEED_MPS, 0.0, 0.0), render_extra={"time_slices": 9})
+    assert r.slices.count == 1 and r.slice_metadata() == {}
+
+
+def test_slices_of_every_row_sum_to_its_exposure(tmp_path):
+    """Light is conserved: each row's shares of the slices add up to its whole exposure."""
+    for exposure in (0.0, EXPOSURE_S, 0.03):
+        r = renderer(tmp_path, half_plane_scene(EDGE_X, "rectangle", (SPEED_MPS, 0.0, 0.0)),
+                     line_time_s=LINE_TIME_S, exposure_s=exposure, render_extra={"time_slices": 7})
+        np.testing.assert_allclose(r.slices.weights.sum(axis=0), 1.0, atol=1e-12)
+
+
+@pytest.mark.parametrize("mover", ["camera", "object"])
+def test_ground_truth_labels_each_row_at_mid_exposure(tmp_path, mover):
+    """The instance mask's edge in row r is where the edge is at r lt + E/2.
+
+    Pixel centres are integers: pixel u is on the object iff u >= u_edge(r).
+    Tolerance: exact (1e-3 px, float32 rays) for camera motion; for a moving
+    object, half a slice's motion (rows share one pose per slice, at their
+    mean label time).
+    """
+    v_cam = (SPEED_MPS, 0.0, 0.0) if mover == "camera" else (0.0, 0.0, 0.0)
+    v_obj = (SPEED_MPS, 0.0, 0.0) if mover == "object" else (0.0, 0.0, 0.0)
+    r = renderer(tmp_path, half_plane_scene(EDGE_X, "rectangle", v_obj), line_time_s=LINE_TIME_S,
+                 exposure_s=EXPOSURE_S, camera_velocity=v_cam)
+    gt = r.ground_truth()
+    t = np.arange(HEIGHT) * LINE_TIME_S + EXPOSURE_S / 2
+    relative = SPEED_MPS if mover == "object" else -SPEED_MPS
+    edge = CX + FX * (EDGE_X + relative * t) / DEPTH_M
+    tol = 1e-3 if mover == "camera" else r.slices.motion_px / 2 + 1e-3
+    on = gt["id"] > 0
+    on_rows, on_cols = on.nonzero()
+    assert np.all(on_cols >= edge[on_rows] - tol)
+    off_rows, off_cols = (~on).nonzero()
+    assert np.all(off_cols < edge[off_rows] + tol)
+    np.testing.assert_allclose(gt["Z"][on], DEPTH_M, rtol=1e-5)  # planar depth of the plane z = -d
+
+
+def _config(tmp_path, render_table: str) -> str:
+    write(tmp_path / "scene.toml", half_plane_scene(EDGE_X, "rectangle", (SPEED_MPS, 0.0, 0.0)))
+    return str(write(tmp_path / "frame.toml", f"""
+        name = "moving"
+        [scene]
+        file = "scene.toml"
+        [camera]
+        width = 64
+        height = 48
+        fx = {FX}
+        position = [0.0, 0.0, 0.0]
+        look_at = [0.0, 0.0, -1.0]
+        [render]
+        spp = {SPP}
+        max_depth = 1
+        {render_table}
+        [sensor]
+        exposure_s = {EXPOSURE_S}
+        [sensor.rolling_shutter]
+        line_time_us = {LINE_TIME_S * 1e6}
+        [outputs]
+        exr = false
+        raw = false
+        """))
+
+
+def test_frame_metadata_records_the_slices(tmp_path):
+    out = tmp_path / "out"
+    assert cli.main(["image", _config(tmp_path, "time_slices = 6"), "--out", str(out), "--quiet"]) == 0
+    meta = json.loads((out / "moving.json").read_text())["render"]
+    assert meta["time_slices"] == 6
+    bounds = np.array(meta["slice_bounds_s"])
+    np.testing.assert_allclose(bounds[[0, -1]], [0.0, (HEIGHT - 1) * LINE_TIME_S + EXPOSURE_S])
+    np.testing.assert_allclose(meta["slice_motion_px"], FX * SPEED_MPS * bounds[-1] / DEPTH_M / 6)
+
+
+@pytest.mark.parametrize("table, key", [("time_slices = 0", "render.time_slices"),
+                                        ('time_slices = "many"', "render.time_slices"),
+                                        ("max_time_slices = 0", "render.max_time_slices")])
+def test_bad_slice_settings_are_config_errors(tmp_path, capsys, table, key):
+    out = tmp_path / "out"
+    assert cli.main(["image", _config(tmp_path, table), "--out", str(out)]) == 2
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert len(lines) == 1 and f": {key}: " in lines[0], lines
+    assert not out.exists() or not any(out.iterdir())

@@ -1,0 +1,164 @@
+"""The spectral variant (``llvm_ad_spectral``) renders every shipped scene.
+
+Each scene in ``scenes/`` is rendered tiny (48 px wide, 16 spp) through the
+camera of a config in ``configs/`` that uses it (K scaled to the small
+image: ``f' = f s``, ``c' = (c + 0.5) s - 0.5``, so the view is the same),
+with the same model, pose, lens and distortion. Issue 2 asks for one config
+per shipped scene, so a scene without one fails here.
+
+"Non-negative" is checked in CIE XYZ: Mitsuba's spectral film accumulates
+each sample's XYZ (the CIE 1931 matching functions are non-negative) and
+stores it as linear sRGB, so a pixel's sRGB components may legitimately be
+slightly negative (out-of-gamut colours such as the Cornell box's red wall
+under its orange light, or Monte Carlo noise in a channel near zero), but
+its XYZ, recovered with colour-science's sRGB matrix, may not. Tolerance
+1e-3 of the image's largest Y: Mitsuba's XYZ -> sRGB matrix is rounded to
+four decimals, colour-science's is exact.
+
+RGB against spectral on the Cornell box: the spectral variant upsamples
+every RGB reflectance and the emitter's RGB radiance to spectra (Jakob and
+Hanika 2019), and a product of upsampled spectra integrated against the
+matching functions is not the product of the RGB triplets; over the
+multiple bounces of the box this moves the mean colour by a few per cent
+(here blue by -10 %, where blue is 8 % of the light's radiance). Compared
+are luminance Y (within 3 %) and chromaticity xy (within 0.01, about twice
+a just-noticeable difference); measured: Y -1.3 %, xy (+0.003, +0.003),
+Delta E 2000 0.64. Monte Carlo noise of the means at 64 spp: ~0.2 %.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import colour
+import numpy as np
+import pytest
+
+from render.config import load_config, validate_dict
+from render.engine.renderer import Renderer
+from render.seeds import FrameSeeds
+
+from .conftest import ROOT
+
+TINY_WIDTH = 48
+SPP = 16
+XYZ_NEG_TOL = 1e-3
+SRGB = colour.RGB_COLOURSPACES["sRGB"]
+SCENES = sorted(p for p in (ROOT / "scenes").iterdir() if p.suffix in (".toml", ".xml"))
+
+
+def config_cameras() -> dict:
+    """Scene file (resolved) -> CameraModel of the first config (sorted by name) that renders it."""
+    cams = {}
+    for path in sorted((ROOT / "configs").glob("*.toml")):
+        loaded = load_config(path)
+        cams.setdefault(Path(loaded.cfg.scene.file).resolve(), loaded.camera)
+    return cams
+
+
+def tiny_camera(cam) -> dict:
+    """Camera keys for the same view as ``cam`` at TINY_WIDTH pixels across."""
+    s = TINY_WIDTH / cam.width
+    K = cam.K
+    out = {"model": cam.model, "width": TINY_WIDTH, "height": max(1, round(cam.height * s)),
+           "cx": (K[0, 2] + 0.5) * s - 0.5, "cy": (K[1, 2] + 0.5) * s - 0.5,
+           "R": np.asarray(cam.R).tolist(), "t": np.asarray(cam.t).tolist()}
+    if cam.model == "orthographic":
+        out["metres_per_pixel"] = cam.metres_per_pixel / s
+        return out
+    out.update(fx=K[0, 0] * s, fy=K[1, 1] * s, skew=K[0, 1] * s)
+    if cam.has_distortion:
+        out["distortion"] = dict(zip(["k1", "k2", "p1", "p2", "k3", "k4", "k5", "k6"], map(float, cam.dist)))
+    if cam.model == "thin_lens":
+        out["lens"] = {"focal_length_mm": cam.focal_length_m * 1e3, "f_number": cam.f_number,
+                       "focus_distance_m": cam.focus_distance_m}
+    return out
+
+
+def render(scene_file, camera, variant, spp=SPP):
+    raw = {"scene": {"file": str(scene_file)}, "camera": camera, "render": {"spp": spp, "variant": variant}}
+    renderer = Renderer(validate_dict(ROOT / "configs" / "spectral_test.toml", raw))
+    counts = renderer.pass_counts(spp)
+    return renderer.render_beauty(counts, FrameSeeds(3).mitsuba(len(counts))).astype(np.float64)
+
+
+@pytest.fixture(scope="module")
+def cameras():
+    return config_cameras()
+
+
+def test_scenes_are_shipped():
+    assert {"cornell_box.toml", "checkerboard.toml", "dof_row.toml", "flat_field.toml"} <= {p.name for p in SCENES}
+
+
+@pytest.mark.parametrize("scene", SCENES, ids=lambda p: p.name)
+def test_spectral_variant_renders_scene(scene, cameras):
+    assert scene.resolve() in cameras, f"no config in configs/ renders {scene.name}"
+    img = render(scene, tiny_camera(cameras[scene.resolve()]), "llvm_ad_spectral")
+    assert np.all(np.isfinite(img))
+    XYZ = colour.RGB_to_XYZ(img, SRGB, apply_cctf_decoding=False)
+    assert XYZ[..., 1].mean() > 0  # the camera sees the lit scene
+    assert XYZ.min() >= -XYZ_NEG_TOL * XYZ[..., 1].max()
+
+
+def test_flat_field_stays_white_in_spectral():
+    """A constant environment of radiance (1, 1, 1) is D65 white: the spectral film gives back (1, 1, 1).
+
+    Tolerance 1 %: the round trip RGB -> spectrum -> XYZ -> sRGB of white is
+    exact but for the rounding of Mitsuba's matrices and the Monte Carlo
+    sampling of wavelengths (4 per sample, 16 spp, ~1e-3 per pixel mean).
+    """
+    cam = {"model": "pinhole", "width": 16, "height": 12, "fov_deg": 60.0, "position": [0.0, 0.0, 0.0], "look_at": [0.0, 0.0, 1.0]}
+    img = render(ROOT / "scenes" / "flat_field.toml", cam, "llvm_ad_spectral")
+    np.testing.assert_allclose(img.mean(axis=(0, 1)), 1.0, rtol=0.01)
+
+
+def test_cornell_box_colour_agrees_between_rgb_and_spectral():
+    cam = {"model": "pinhole", "width": TINY_WIDTH, "height": 36, "fov_deg": 40.0,
+           "position": [0.0, 1.0, 3.4], "look_at": [0.0, 1.0, 0.0]}
+    scene = ROOT / "scenes" / "cornell_box.toml"
+    means = [render(scene, cam, v, spp=64).mean(axis=(0, 1)) for v in ("llvm_ad_rgb", "llvm_ad_spectral")]
+    rgb, spectral = (colour.RGB_to_XYZ(m, SRGB, apply_cctf_decoding=False) for m in means)
+    assert spectral[1] == pytest.approx(rgb[1], rel=0.03)
+    np.testing.assert_allclose(colour.XYZ_to_xy(spectral), colour.XYZ_to_xy(rgb), atol=0.01)
+
+
+PATCH_RGB8 = [200, 128, 60]
+
+
+@pytest.mark.parametrize("variant", ["llvm_ad_rgb", "llvm_ad_spectral"])
+@pytest.mark.parametrize("encoding", ["linear", "srgb"])
+def test_image_texture_reflectance(tmp_path, encoding, variant):
+    """An 8-bit image texture on a diffuse rectangle under a uniform environment of radiance 1.
+
+    A Lambertian surface under uniform unit radiance reflects L = rho, so the
+    image is the texture's reflectance: the 8-bit value / 255 for "linear",
+    colour-science's sRGB decoding of it for "srgb". Tolerance 1 %: Monte
+    Carlo noise of the 256-pixel mean at 64 spp ~0.03 %, and the spectral
+    round trip of this in-gamut colour under white light is exact to ~1e-3
+    (measured: within 0.12 % in every case).
+    """
+    from PIL import Image
+
+    Image.fromarray(np.full((8, 8, 3), PATCH_RGB8, np.uint8)).save(tmp_path / "patch.png")
+    scene = tmp_path / "patch.toml"
+    scene.write_text(f"""
+[[objects]]
+shape = "rectangle"
+size = [2.0, 2.0]
+material = {{ type = "diffuse", color = {{ type = "image", file = "patch.png", encoding = "{encoding}" }} }}
+
+[[lights]]
+type = "constant"
+radiance = [1.0, 1.0, 1.0]
+""")
+    # orthographic, 0.8 m across: every pixel sees the inside of the 2 m rectangle
+    cam = {"model": "orthographic", "width": 16, "height": 16, "metres_per_pixel": 0.05,
+           "position": [0.0, 0.0, 3.0], "look_at": [0.0, 0.0, 0.0]}
+    raw = {"scene": {"file": str(scene)}, "camera": cam, "render": {"spp": 64, "variant": variant, "max_depth": 2}}
+    renderer = Renderer(validate_dict(tmp_path / "patch_cfg.toml", raw))
+    img = renderer.render_beauty([64], FrameSeeds(5).mitsuba(1)).astype(np.float64)
+    rho = np.array(PATCH_RGB8) / 255.0
+    if encoding == "srgb":
+        rho = colour.cctf_decoding(rho, function="sRGB")
+    np.testing.assert_allclose(img.mean(axis=(0, 1)), rho, rtol=0.01)

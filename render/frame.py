@@ -74,6 +74,10 @@ class FrameRenderer:
         seeds = FrameSeeds(cfg.seed, frame_index)
         exposure, line_time = self._shutter(loaded)
         self.renderer.set_camera(cam, exposure, line_time)
+        auto_info = None
+        if cfg.sensor is not None and cfg.sensor.exposure_s == "auto" and self.renderer.timed:
+            loaded, auto_info = self._fix_auto_exposure(loaded, seeds)
+            self.renderer.set_camera(cam, *self._shutter(loaded))
 
         t0 = time.perf_counter()
         passes = self.renderer.pass_counts(cfg.render.spp)
@@ -103,12 +107,47 @@ class FrameRenderer:
 
         t0 = time.perf_counter()
         display, sensor_frame = self._display_image(loaded, radiance, seeds, meta)
+        if auto_info is not None:
+            meta["sensor"]["auto_exposure"] = auto_info
         timings["sensor_isp"] = time.perf_counter() - t0
 
         t0 = time.perf_counter()
         files = write_frame(Path(out_dir), stem, cfg.outputs, radiance, gt, display, meta, sensor_frame)
         timings["write"] = time.perf_counter() - t0
         return {"files": files, "metadata": meta, "timings_s": timings, "radiance": radiance, "ground_truth": gt}
+
+    #: samples per pixel of the preview that sets an automatic exposure for a moving camera
+    AUTO_EXPOSURE_PREVIEW_SPP = 4
+
+    def _fix_auto_exposure(self, loaded, seeds):
+        """Choose ``exposure_s = "auto"`` before the render when ray times depend on it.
+
+        With camera motion, moving objects or a rolling shutter the exposure
+        spreads the rays' times (motion blur), so it must be known before
+        rendering: a short preview (pose at each row's start) gives the
+        signal, :func:`render.sensor.exposure.auto_exposure` the exposure.
+
+        Returns
+        -------
+        loaded : LoadedConfig
+            A copy whose ``sensor.exposure_s`` is the chosen value.
+        info : dict
+            The auto-exposure record, with ``preview_spp``.
+        """
+        import copy
+
+        from .sensor.channels import channels_for
+        from .sensor.exposure import auto_exposure
+        from .sensor.model import photon_rates
+
+        cfg = loaded.cfg
+        counts = self.renderer.pass_counts(self.AUTO_EXPOSURE_PREVIEW_SPP)
+        preview = self.renderer.render_beauty(counts, seeds.mitsuba(len(counts)))
+        rate = photon_rates(preview, loaded.camera, cfg.sensor, channels_for(cfg))[0]
+        exposure_s, info = auto_exposure(rate * cfg.sensor.quantum_efficiency, cfg.sensor)
+        fixed = copy.copy(loaded)
+        fixed.cfg = cfg.model_copy(update={"sensor": cfg.sensor.model_copy(update={"exposure_s": exposure_s})})
+        return fixed, dict(info, chosen_exposure_s=exposure_s, preview_spp=sum(counts))
 
     def _display_image(self, loaded, radiance, seeds, meta):
         """The 8-bit sRGB image and the raw :class:`~render.sensor.model.SensorFrame`.

@@ -24,12 +24,11 @@ mean z^2 <= 1.4 and max |z| <= 6 over the ~470-580 block-channels. Bounds:
 the mean of ~470 values of z^2 has a standard deviation of ~0.07, so 1.4
 is ~ 5 sigma; P(|t_6| > 6) ~ 1e-3 for the few dominated blocks. Measured
 under equality (ours vs ours, built-in vs built-in, ours vs built-in, with
-several seed sets): mean z^2 0.96-1.14, max |z| 2.9-3.7.
+several seed sets, and the seeds used here): mean z^2 0.96-1.21, max |z|
+2.9-3.7; at 4 x 1024 spp the two cameras' image means differ by 0.03 %.
 
-Sampler seeds are drawn from a SeedSequence: consecutive Mitsuba seeds
-(1, 2, 3, ...) gave visibly correlated multijitter renders here (mean z^2
-up to 1.42 in a pure ours-vs-ours comparison), which would fake agreement.
-Each render costs ~0.5 s of tracing whatever its spp, so the renders are
+Sampler seeds are distinct 32-bit values drawn from a SeedSequence, as the
+renderer's own pass seeds are (render.seeds). Each render costs ~0.5 s of tracing whatever its spp, so the renders are
 few: k = 4 of 121 spp (11 x 11, a multijitter grid) per camera.
 
 The test can fail: the same acceptance rejects our camera with fx 1 % off,

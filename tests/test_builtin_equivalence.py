@@ -28,8 +28,8 @@ several seed sets, and the seeds used here): mean z^2 0.96-1.21, max |z|
 2.9-3.7; at 4 x 1024 spp the two cameras' image means differ by 0.03 %.
 
 Sampler seeds are distinct 32-bit values drawn from a SeedSequence, as the
-renderer's own pass seeds are (render.seeds). Each render costs ~0.5 s of tracing whatever its spp, so the renders are
-few: k = 4 of 121 spp (11 x 11, a multijitter grid) per camera.
+renderer's own pass seeds are (render.seeds). Each side renders k = 4
+times 121 spp (11 x 11, a multijitter grid).
 
 The test can fail: the same acceptance rejects our camera with fx 1 % off,
 with cx moved by one pixel, and (thin lens) with the aperture a third smaller.

@@ -72,7 +72,8 @@ def to_world(centre_c, orient_c):
 def scene_toml(objects) -> str:
     text = ""
     for name, kind, centre_c, size, orient_c in objects:
-        pos, M = (to_world(centre_c, orient_c)[0]).tolist(), to_world(centre_c, orient_c)[1]
+        pos, M = to_world(centre_c, orient_c)
+        pos = pos.tolist()
         angles = Rotation.from_matrix(M).as_euler("xyz", degrees=True).tolist()
         geometry = f"size = [{size[0]!r}, {size[1]!r}]" if kind == "rectangle" else f"radius = {size!r}"
         text += f"""
@@ -128,7 +129,7 @@ def intersect(origin_c, dir_c, kind, centre_c, size, orient_c):
         c = (oc * oc).sum(-1) - size**2
         disc = b * b - a * c
         t = (-b - np.sqrt(np.maximum(disc, 0.0))) / a
-        # distance of the centre from the ray's line, minus nothing: clearance = r - that distance
+        # clearance: radius minus the distance of the centre from the ray's line
         line_dist = np.sqrt(np.maximum((oc * oc).sum(-1) - b * b / a, 0.0))
         clearance = size - line_dist
     hit = (clearance > 0) & (t > 0)

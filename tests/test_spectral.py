@@ -34,7 +34,7 @@ import colour
 import numpy as np
 import pytest
 
-from render.config import load_config, validate_dict
+from render.config import load_config, read_toml, validate_dict
 from render.engine.renderer import Renderer
 from render.seeds import FrameSeeds
 
@@ -48,9 +48,15 @@ SCENES = sorted(p for p in (ROOT / "scenes").iterdir() if p.suffix in (".toml", 
 
 
 def config_cameras() -> dict:
-    """Scene file (resolved) -> CameraModel of the first config (sorted by name) that renders it."""
+    """Scene file (resolved) -> CameraModel of the first frame config (sorted by name) that renders it.
+
+    Dataset configs (a ``[dataset]`` table) are left out: their camera may be
+    drawn per frame.
+    """
     cams = {}
     for path in sorted((ROOT / "configs").glob("*.toml")):
+        if "dataset" in read_toml(path):
+            continue
         loaded = load_config(path)
         cams.setdefault(Path(loaded.cfg.scene.file).resolve(), loaded.camera)
     return cams

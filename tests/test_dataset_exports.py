@@ -220,3 +220,47 @@ def test_manifest_one_line_per_frame_with_hashes(dataset):
         assert set(r["files"]) == {"exr", "png", "json", "depth"} and r["seconds"] > 0
         for entry in r["files"].values():
             assert hashlib.sha256((out / entry["path"]).read_bytes()).hexdigest() == entry["sha256"]
+
+
+def test_quaternions_match_scipy_including_half_turns():
+    from scipy.spatial.transform import Rotation
+
+    from render.dataset.exporters import rotation_to_quaternion
+
+    rots = list(Rotation.random(200, random_state=3).as_matrix())
+    # half turns about each axis and a diagonal: the trace is -1, w = 0 (Shepperd's other branches)
+    rots += [Rotation.from_rotvec(np.pi * np.asarray(a) / np.linalg.norm(a)).as_matrix() for a in ([1, 0, 0], [0, 1, 0], [0, 0, 1], [1, 1, 0])]
+    for R in rots:
+        x, y, z, w = Rotation.from_matrix(R).as_quat()  # scipy: scalar last
+        ref = np.array([w, x, y, z]) * (1 if w >= 0 else -1)
+        q = rotation_to_quaternion(R)
+        # q and -q are the same rotation; with w = 0 either sign is right
+        assert np.allclose(q, ref, atol=1e-12) or (abs(w) < 1e-12 and np.allclose(q, -ref, atol=1e-12))
+
+
+def test_skewed_cameras_get_no_nerfstudio_or_colmap_files(tmp_path):
+    from render.dataset.exporters import write_exports
+
+    record = {"frame_index": 0, "files": {"png": {"path": "frames/000000.png"}},
+              "camera": {"model": "pinhole", "width": 8, "height": 6, "K": [[10.0, 0.5, 4.0], [0.0, 9.0, 3.0], [0.0, 0.0, 1.0]],
+                         "dist": [0.0] * 5, "R": np.eye(3).tolist(), "t": [0.0, 0.0, 1.0]}}
+    notes = write_exports(tmp_path, [record])
+    assert notes and "skew" in notes[0]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["scene_camera.json"]  # BOP's K takes skew
+
+
+@pytest.mark.parametrize("dist", [[-0.2, 0.05, 0.001, -0.002, 0.01], [-0.2, 0.05, 0.001, -0.002, 0.01, 0.02, -0.01, 0.005]])
+def test_k3_and_rational_terms_go_to_colmaps_full_opencv_model(tmp_path, dist):
+    from render.dataset.exporters import write_exports
+
+    R, _ = cv2.Rodrigues(np.array([0.1, -0.2, 0.05]))
+    cam = {"model": "pinhole", "width": 80, "height": 60, "K": [[70.0, 0.0, 41.2], [0.0, 66.0, 28.7], [0.0, 0.0, 1.0]],
+           "dist": dist, "R": R.tolist(), "t": [0.1, -0.05, 2.0]}
+    write_exports(tmp_path, [{"frame_index": 0, "files": {"png": {"path": "frames/000000.png"}}, "camera": cam}])
+    rec = pycolmap.Reconstruction(str(tmp_path / "colmap"))
+    im = rec.images[1]
+    assert rec.cameras[im.camera_id].model_name == "FULL_OPENCV"
+    points = np.random.default_rng(1).uniform([-0.5, -0.4, -0.2], [0.5, 0.4, 0.2], (20, 3))
+    ours = np.array([im.project_point(p) for p in points])
+    np.testing.assert_allclose(ours, cv_projection(cam, points) + 0.5, atol=1e-6)
+    assert json.loads((tmp_path / "transforms.json").read_text())["k3"] == dist[4]

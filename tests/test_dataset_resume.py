@@ -140,7 +140,15 @@ def test_sigkill_then_rerun_gives_the_uninterrupted_dataset(config, reference):
     # 2: killed in the middle of a frame, between its files and its manifest line
     # (or, if the 2 ms polling misses that window, as soon as one more frame is done)
     frames = out / "frames"
-    kill_when(start(config, out), lambda: len(list(frames.glob("*.json"))) > manifest_lines(out) or manifest_lines(out) > first)
+    t_start = time.time_ns()
+
+    def mid_frame():
+        listed = {json.loads(line)["stem"] for line in (out / "manifest.jsonl").read_text().splitlines(keepends=True) if line.endswith("\n")}
+        # the frames' own files (not the writers' temporary ".*.tmp-*" ones, which come and go)
+        fresh = [p.stem for p in frames.glob("[0-9]*.json") if p.stat().st_mtime_ns > t_start]
+        return any(stem not in listed for stem in fresh) or len(listed) > first
+
+    kill_when(start(config, out), mid_frame)
     done = manifest_lines(out)
     assert done < FRAMES
     # what a kill during a write leaves: a torn last manifest line and temporary files

@@ -164,7 +164,7 @@ def _report(path, count: int, bad: list) -> list[str]:
     return out
 
 
-def fingerprint(path: Path, raw: dict, scene_file: Path) -> str:
+def fingerprint(raw: dict, scene_file: Path) -> str:
     """sha256 of the config's content and the scene file's bytes."""
     scene = _sha256_file(scene_file) if scene_file.is_file() else None
     text = json.dumps({"config": raw, "scene_sha256": scene}, sort_keys=True, default=str)
@@ -232,4 +232,4 @@ def plan_dataset(path) -> DatasetPlan:
     abs_path = path.resolve()
     return DatasetPlan(path=abs_path, raw=base, dataset=ds, seed=cfg.seed, count=count, name=cfg.name or path.stem,
                        timed=timed, distorted=distorted, varying_objects=tuple(sorted(varying)),
-                       fingerprint=fingerprint(abs_path, raw, Path(loaded.cfg.scene.file)))
+                       fingerprint=fingerprint(raw, Path(loaded.cfg.scene.file)))

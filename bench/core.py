@@ -178,7 +178,7 @@ def main():
                "first_image": first_image(tmp)}
     (RESULTS / "core.json").write_text(json.dumps(res, indent=2))
     wp, so = res["whole_process"], res["sensor_only"]
-    print(f"| benchmark | ours | baseline | ratio |\n|---|---|---|---|")
+    print("| benchmark | ours | baseline | ratio |\n|---|---|---|---|")
     print(f"| `render image` process vs bare Mitsuba process ({W}x{H}, {SPP} spp, Cornell box) | {wp['ours_s']:.2f} s | {wp['bare_s']:.2f} s | {wp['ratio']:.3f} |")
     print(f"| camera sensor alone vs `perspective` (render calls) | {so['ours_s']:.3f} s | {so['perspective_s']:.3f} s | {so['ratio']:.3f} |")
     for label, st in res["first_image"].items():

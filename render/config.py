@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import copy
 import json
-import math
 import re
 import tomllib
 from pathlib import Path
@@ -533,7 +532,3 @@ def load_config(path, overrides: Optional[dict] = None) -> LoadedConfig:
         return validate_dict(path, raw)
     except RecursionError:  # arrays or inline tables nested deeper than the checks can follow
         raise ConfigError(f"{path}: nested too deeply")
-
-
-def is_finite_number(x) -> bool:
-    return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)

@@ -9,8 +9,6 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
-import numpy as np
-
 from .engine.renderer import Renderer
 from .seeds import FrameSeeds
 

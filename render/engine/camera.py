@@ -228,6 +228,8 @@ class OpenCVCamera(mi.Sensor):
         return mi.RayDifferential3f(ray), weight
 
     def bbox(self):
+        # the scene's bounds include its sensors: directional and environment
+        # lights size their bounding sphere from them
         c = self.centre
         return mi.ScalarBoundingBox3f(mi.ScalarPoint3f(c.x[0], c.y[0], c.z[0]))
 

@@ -152,8 +152,7 @@ def cmd_dof(args) -> int:
 
 
 def cmd_dataset(args) -> int:
-    from .dataset.run import failure_lines, run_dataset
-    from .dataset.runners import RETRIES
+    from .dataset.run import run_dataset
 
     if args.workers < 1:
         raise InputError(f"render dataset: --workers: must be >= 1 (got {args.workers})")
@@ -161,7 +160,7 @@ def cmd_dataset(args) -> int:
         raise InputError("render dataset: --workers and --scheduler exclude each other (the cluster has its own workers)")
     summary = run_dataset(args.config, args.out, workers=args.workers, scheduler=args.scheduler,
                           overwrite=args.overwrite, quiet=args.quiet)
-    for line in failure_lines(summary, RETRIES + 1):
+    for line in summary.failure_lines():
         print(line, file=sys.stderr)
     if not args.quiet:
         for note in summary.notes:

@@ -25,7 +25,7 @@ import pytest
 
 from render.cli import main
 from render.dataset import runners
-from render.dataset.run import failure_lines, run_dataset
+from render.dataset.run import run_dataset
 
 from .conftest import ROOT, write
 
@@ -209,7 +209,8 @@ def test_dask_cluster_gives_the_same_bytes(config, reference):
 
     out = config.parent / "dask"
     with LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None) as cluster:
-        summary = run_dataset(config, out, scheduler=cluster.scheduler_address, quiet=True)
+        # the worker reloads its scene every 2 frames: three loads for six frames
+        summary = run_dataset(config, out, scheduler=cluster.scheduler_address, quiet=True, recycle_after=2)
     assert summary.rendered == FRAMES and not summary.failed
     assert_same_dataset(out, reference)
 
@@ -233,5 +234,5 @@ def test_failed_frame_is_retried_then_reported(config, reference, monkeypatch, c
     assert [r["frame_index"] for r in manifest_without_seconds(out / "manifest.jsonl")] == [0, 1, 3, 4, 5]
     monkeypatch.setattr(runners, "render_job", real)
     summary = run_dataset(config, out, quiet=True)
-    assert summary.rendered == 1 and failure_lines(summary, 3) == []
+    assert summary.rendered == 1 and summary.failure_lines() == []
     assert_same_dataset(out, reference)

@@ -31,6 +31,8 @@ class Summary:
         Frames rendered by this run; frames already finished before it.
     failed : dict of int -> str
         Frame index -> the last error, for frames that failed every attempt.
+    attempts : int
+        Attempts per frame before it counts as failed.
     seconds : float
         Wall time of the run.
     notes : list of str
@@ -42,6 +44,7 @@ class Summary:
     rendered: int = 0
     skipped: int = 0
     failed: dict = field(default_factory=dict)
+    attempts: int = RETRIES + 1
     seconds: float = 0.0
     notes: list = field(default_factory=list)
 
@@ -50,6 +53,10 @@ class Summary:
         failed = f", {len(self.failed)} FAILED" if self.failed else ""
         return (f"render: dataset {self.name}: {self.frames} frames ({self.rendered} rendered, {self.skipped} already done{failed}) "
                 f"in {self.seconds:.1f} s ({rate:.2f} frames/s) -> {self.out}/")
+
+    def failure_lines(self) -> list[str]:
+        """One line per failed frame, naming it."""
+        return [f"render: frame {stem(i)} (dataset frame {i}) failed {self.attempts} times: {error}" for i, error in sorted(self.failed.items())]
 
 
 def _bar(total: int, initial: int, name: str, quiet: bool):
@@ -77,7 +84,8 @@ def run_dataset(config, out, workers: int = 1, scheduler: str | None = None, ove
     quiet : bool
         No progress bar.
     recycle_after : int
-        Frames a worker renders before it is replaced (or reloads its scene, on Dask).
+        Frames a worker process renders before it is replaced (this process
+        and Dask workers reload their scene instead).
     retries : int
         Attempts after the first before a frame is reported as failed.
 
@@ -97,7 +105,7 @@ def run_dataset(config, out, workers: int = 1, scheduler: str | None = None, ove
     except BaseException:
         executor.close()
         raise
-    summary = Summary(name=plan.name, out=out, frames=plan.count, skipped=len(finished))
+    summary = Summary(name=plan.name, out=out, frames=plan.count, skipped=len(finished), attempts=retries + 1)
     todo = [i for i in range(plan.count) if i not in finished]
     bar = _bar(plan.count, len(finished), plan.name, quiet)
 
@@ -124,7 +132,3 @@ def run_dataset(config, out, workers: int = 1, scheduler: str | None = None, ove
     summary.seconds = time.perf_counter() - t0
     return summary
 
-
-def failure_lines(summary: Summary, attempts: int) -> list[str]:
-    """One line per failed frame, naming it."""
-    return [f"render: frame {stem(i)} (dataset frame {i}) failed {attempts} times: {error}" for i, error in sorted(summary.failed.items())]

@@ -8,9 +8,10 @@ not depend on who rendered it or when), a failed job retried up to
 Local workers are spawned processes (Dr.Jit's LLVM threads do not survive a
 fork), each with ``cores / N`` Dr.Jit threads unless the config fixes
 ``render.threads``, and each replaced after ``recycle_after`` frames
-(``max_tasks_per_child``) so that a long run cannot grow in memory. On Linux
-they die with the parent (``PR_SET_PDEATHSIG``), so a killed run leaves no
-orphan writing into the folder.
+(``max_tasks_per_child``) so that a long run cannot grow in memory; this
+process (one worker) and Dask workers reload their scene as often instead.
+On Linux local workers die with the parent (``PR_SET_PDEATHSIG``), so a
+killed run leaves no orphan writing into the folder.
 """
 
 from __future__ import annotations
@@ -149,11 +150,13 @@ def run_frames(executor, plan, indices, out_root, on_result, on_failure, retries
     on_failure : callable
         ``on_failure(index, exception)`` once a frame has failed ``retries + 1`` times.
     """
-    remote = isinstance(executor, _Dask)
-    threads = None
-    if isinstance(executor, _Processes):
+    if isinstance(executor, _Dask):  # the files come back; the workers reload their scene every recycle_after frames
+        args = (None, None, recycle_after)
+    elif isinstance(executor, _Processes):  # replaced after recycle_after frames (max_tasks_per_child)
         threads = threads_per_worker(plan.raw.get("render", {}).get("threads", 0), executor.workers)
-    args = (None, None, recycle_after) if remote else (str(out_root), threads, None)
+        args = (str(out_root), threads, None)
+    else:  # this process reloads its scene every recycle_after frames
+        args = (str(out_root), None, recycle_after)
     pending = collections.deque(indices)
     attempts = collections.Counter()
     running = {}

@@ -18,6 +18,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import re
 import statistics
 import subprocess
 import sys
@@ -144,7 +145,8 @@ def sensor_only(tmp: Path, reps: int) -> dict:
     script.write_text(SENSOR_ONLY % {"fov": FOV_DEG, "pos": POSITION, "tgt": TARGET, "w": W, "h": H, "spp": SPP})
     out = subprocess.run([PY, str(script), str(ROOT), str(bench_config(tmp)), str(reps)], check=True,
                          capture_output=True, text=True).stdout
-    r = json.loads(out.strip().splitlines()[-1])
+    # Mitsuba's C++ log lines share stdout: take the JSON line
+    r = json.loads(re.findall(r"\{[^{}]*\}", out)[-1])
     r["ratio"] = r["ours_s"] / r["perspective_s"]
     return r
 
@@ -174,8 +176,11 @@ def main():
     RESULTS.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory() as d:
         tmp = Path(d)
-        res = {"whole_process": whole_process(tmp, args.reps), "sensor_only": sensor_only(tmp, args.reps + 2),
-               "first_image": first_image(tmp)}
+        res = {"whole_process": whole_process(tmp, args.reps)}
+        print(res, flush=True)
+        res["sensor_only"] = sensor_only(tmp, args.reps + 2)
+        print(res["sensor_only"], flush=True)
+        res["first_image"] = first_image(tmp)
     (RESULTS / "core.json").write_text(json.dumps(res, indent=2))
     wp, so = res["whole_process"], res["sensor_only"]
     print("| benchmark | ours | baseline | ratio |\n|---|---|---|---|")

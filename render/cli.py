@@ -8,6 +8,7 @@ Progress goes to stderr; ``--quiet`` silences it.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from pathlib import Path
 
@@ -186,6 +187,9 @@ def main(argv=None) -> int:
     except KeyboardInterrupt:
         print("render: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # `render check x.toml | head`: the reader left, nothing to report
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # no second error at exit
+        return 0
     except Exception as e:  # a bug or an environment failure: one line, exit 1
         print(f"render: runtime failure: {type(e).__name__}: {e}", file=sys.stderr)
         return 1

@@ -2,7 +2,26 @@
 
 from __future__ import annotations
 
+import importlib
+import threading
+
 import numpy as np
+
+_prefetch = None
+
+
+def prefetch_colour() -> None:
+    """Start importing colour-science in a background thread (idempotent).
+
+    ``import colour`` takes 1.5 s (it pulls in matplotlib and scipy). Mitsuba
+    releases the GIL while its kernels run, so a frame starts the import
+    before rendering and finds it done when it encodes the image; Python's
+    import lock makes the later ``import colour`` wait if it is not.
+    """
+    global _prefetch
+    if _prefetch is None:
+        _prefetch = threading.Thread(target=importlib.import_module, args=("colour",), daemon=True)
+        _prefetch.start()
 
 
 def srgb_8bit(linear: np.ndarray) -> np.ndarray:

@@ -63,7 +63,8 @@ def start(variant: str = "llvm_ad_rgb", threads: int = 0):
     except Exception:  # no LLVM at all
         version = None
     if not version or version[0] < MIN_LLVM:
-        have = ".".join(map(str, version)) if version else "none"
+        # Dr.Jit reports (-1, -1, -1) when it could load no library at all
+        have = ".".join(map(str, version)) if version and version[0] >= 0 else "none"
         raise EngineError(
             f"Dr.Jit's LLVM backend needs libLLVM >= {MIN_LLVM} (found: {have}); "
             "install Debian's libllvm19 (apt-get install libllvm19) or set DRJIT_LIBLLVM_PATH"

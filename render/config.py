@@ -522,13 +522,25 @@ def load_config(path, overrides: Optional[dict] = None) -> LoadedConfig:
     path = Path(path)
     raw = read_toml(path)
     try:
-        if overrides:
-            raw = copy.deepcopy(raw)
-            for key, value in overrides.items():
-                try:
-                    set_dotted(raw, key, value)
-                except KeyedError as e:
-                    raise ConfigError(f"{path}: {e.key}: {e.message}")
-        return validate_dict(path, raw)
+        return validate_with(path, raw, overrides or {})
     except RecursionError:  # arrays or inline tables nested deeper than the checks can follow
         raise ConfigError(f"{path}: nested too deeply")
+
+
+def validate_with(path: Path, raw: dict, values: dict) -> LoadedConfig:
+    """Validate a copy of the parsed config ``raw`` with the dotted ``values`` set.
+
+    Raises
+    ------
+    ConfigError
+        A value that cannot be set (its parent is not a table) or any
+        problem :func:`validate_dict` finds.
+    """
+    if values:
+        raw = copy.deepcopy(raw)
+        for key, value in values.items():
+            try:
+                set_dotted(raw, key, value)
+            except KeyedError as e:
+                raise ConfigError(f"{path}: {e.key}: {e.message}")
+    return validate_dict(path, raw)

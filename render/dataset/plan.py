@@ -10,7 +10,6 @@ from ``(seed, index)`` wherever they are needed.
 
 from __future__ import annotations
 
-import copy
 import hashlib
 import json
 from dataclasses import dataclass
@@ -18,7 +17,7 @@ from pathlib import Path
 
 from pydantic import ValidationError
 
-from ..config import Config, LoadedConfig, key_part, read_toml, set_dotted, validate_dict, validation_lines
+from ..config import Config, LoadedConfig, key_part, read_toml, validate_with, validation_lines
 from ..errors import ConfigError, KeyedError
 from . import sampling
 from .scene_diff import object_changes
@@ -115,13 +114,7 @@ class DatasetPlan:
 
 def frame_config(path: Path, raw: dict, values: dict) -> LoadedConfig:
     """Validate the frame config ``raw`` with the dotted ``values`` set."""
-    frame = copy.deepcopy(raw)
-    for key, value in values.items():
-        try:
-            set_dotted(frame, key, value)
-        except KeyedError as e:
-            raise ConfigError(f"{path}: {e.key}: {e.message}")
-    return validate_dict(path, frame)
+    return validate_with(path, raw, values)
 
 
 def _split(path, line):

@@ -220,10 +220,10 @@ def render_frame(loaded, out_dir, stem=None, progress=None) -> dict:
     """Render one config into ``out_dir`` (see :meth:`FrameRenderer.render`)."""
     t0 = time.perf_counter()
     fr = FrameRenderer(loaded)
-    if loaded.cfg.outputs.png:
-        from .isp.encode import prefetch_colour
+    from .isp.encode import prefetch_colour, thresholds_cached
 
-        prefetch_colour()  # overlaps the 1.5 s import with the render
+    if loaded.cfg.sensor is not None or loaded.cfg.outputs.png and not thresholds_cached():
+        prefetch_colour()  # demosaicing (or a first encoding) imports colour-science: overlap it with the render
     result = fr.render(loaded, out_dir, stem or loaded.name, 0, progress)
     result["timings_s"] = {"load": fr.load_s, **result["timings_s"], "total": time.perf_counter() - t0}
     return result

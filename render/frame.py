@@ -28,12 +28,12 @@ class FrameRenderer:
     def __init__(self, loaded, timed=None, distorted=None):
         self.loaded = loaded
         t0 = time.perf_counter()
-        exposure, line_time = self._shutter(loaded)
+        exposure, line_time = self.shutter(loaded)
         self.renderer = Renderer(loaded, exposure, line_time, timed=timed, distorted=distorted)
         self.load_s = time.perf_counter() - t0
 
     @staticmethod
-    def _shutter(loaded):
+    def shutter(loaded):
         """Exposure and line time (s) that the camera's ray times span."""
         s = loaded.cfg.sensor
         if s is None:
@@ -70,12 +70,12 @@ class FrameRenderer:
         cfg, cam = loaded.cfg, loaded.camera
         timings = {}
         seeds = FrameSeeds(cfg.seed, frame_index)
-        exposure, line_time = self._shutter(loaded)
+        exposure, line_time = self.shutter(loaded)
         self.renderer.set_camera(cam, exposure, line_time)
         auto_info = None
         if cfg.sensor is not None and cfg.sensor.exposure_s == "auto" and self.renderer.timed:
             loaded, auto_info = self._fix_auto_exposure(loaded, seeds)
-            self.renderer.set_camera(cam, *self._shutter(loaded))
+            self.renderer.set_camera(cam, *self.shutter(loaded))
 
         t0 = time.perf_counter()
         passes = self.renderer.pass_counts(cfg.render.spp)

@@ -215,7 +215,7 @@ def plan_dataset(path) -> DatasetPlan:
         except KeyedError as e:
             bad_frames.append((index, values, [f"{path}: {e.key}: {e.message}"]))
             continue
-        exposure, line_time = FrameRenderer._shutter(loaded)
+        exposure, line_time = FrameRenderer.shutter(loaded)
         cam = loaded.camera
         timed = timed or cam.has_motion or line_time > 0 or (_moving(loaded) and exposure > 0)
         distorted = distorted or cam.has_distortion

@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+import time
 from pathlib import Path
 
 from .errors import EngineError, InputError
@@ -65,7 +66,7 @@ def _out_dir(args, loaded) -> Path:
 
 
 def cmd_image(args) -> int:
-    from .config import load_config
+    from .api import load_config, render_frame, write_frame
 
     overrides = {}
     if args.spp is not None:
@@ -74,18 +75,19 @@ def cmd_image(args) -> int:
         overrides["seed"] = args.seed
     loaded = load_config(args.config, overrides)
     out = _out_dir(args, loaded)
-    from .frame import render_frame
-
     bar = _progress(args.quiet, loaded.cfg.render.spp)
     try:
-        result = render_frame(loaded, out, progress=bar.update if bar else None)
+        frame = render_frame(loaded, progress=bar.update if bar else None)
     finally:
         if bar:
             bar.close()
+    t0 = time.perf_counter()
+    files = write_frame(frame, out)
     if not args.quiet:
-        t = result["timings_s"]
+        t = dict(frame.timings_s, write=time.perf_counter() - t0)
+        t["total"] += t["write"]
         parts = ", ".join(f"{k} {v:.2f}s" for k, v in t.items())
-        print(f"render: wrote {len(result['files'])} files to {out}/ ({parts})", file=sys.stderr)
+        print(f"render: wrote {len(files)} files to {out}/ ({parts})", file=sys.stderr)
     return 0
 
 
@@ -115,7 +117,7 @@ def _progress(quiet, total):
 
 
 def cmd_check(args) -> int:
-    from .config import load_config
+    from .api import load_config
     from .camera.report import describe
 
     loaded = load_config(args.config)
@@ -124,10 +126,13 @@ def cmd_check(args) -> int:
 
 
 def cmd_dof(args) -> int:
-    from .config import load_config
+    from .api import load_config
     from .dof import run_dof
+    from .errors import ConfigError
 
     loaded = load_config(args.config)
+    if loaded.dof is None:
+        raise ConfigError(f"{loaded.path}: dof: required for `render dof`: a [dof] table with f_numbers and focus_distances_m")
     out = _out_dir(args, loaded)
     bar = None
 

@@ -1,88 +1,132 @@
-"""One frame from config to files: render, ground truth, sensor, ISP, outputs.
+"""One frame from config to arrays to files: render, ground truth, sensor, ISP, outputs.
 
-:func:`render_frame` is what ``render image`` runs; datasets call
-:meth:`FrameRenderer.render` repeatedly on one loaded scene.
+:class:`FramePipeline` loads a scene once (an :class:`~render.engine.core.Engine`)
+and turns configs of that scene into :class:`Frame` objects; datasets call
+:meth:`FramePipeline.frame` again and again. :func:`write_frame` writes a
+frame's files. :func:`render.api.render_frame` is both for one frame.
 """
 
 from __future__ import annotations
 
 import time
+from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Callable, Optional
 
-from .engine.renderer import Renderer
+import numpy as np
+
+from .engine.core import Engine
+from .engine.kernel import KernelSpec
 from .seeds import FrameSeeds
 
 
-class FrameRenderer:
-    """A loaded scene plus everything needed to turn renders into files.
+@dataclass
+class Frame:
+    """A rendered frame: arrays and metadata, before anything is written.
+
+    Attributes
+    ----------
+    name : str
+        The config's name (the default output folder and file stem).
+    radiance : ndarray (H, W, 3) float32
+        Linear radiance (W m^-2 sr^-1 per channel band; see docs/sensor.md).
+    ground_truth : dict of ndarray
+        ``Z`` planar depth (m, +inf background), ``distance`` ray length (m),
+        ``normal`` (H, W, 3) world-space unit normals, ``id`` uint32
+        instance ids (0 background), ``position`` (H, W, 3) world hit points.
+    image : ndarray (H, W, 3) uint8
+        The developed sRGB image (ISP output, or the clean radiance encoded
+        when there is no ``[sensor]``): what the PNG holds.
+    raw : ndarray (H, W) uint16 or None
+        The Bayer mosaic in DN, black level included (``None`` without a sensor).
+    metadata : dict
+        What the frame's JSON holds (``camera``, ``sensor``, ``render``, ...).
+    outputs : render.io.config.OutputsCfg
+        Which files :func:`write_frame` writes.
+    sensor : render.sensor.model.SensorFrame or None
+        The read-out exposure (black and white levels, CFA) for the DNG.
+    timings_s : dict of float
+        Seconds per stage (not written into any file).
+    """
+
+    name: str
+    radiance: np.ndarray
+    ground_truth: dict
+    image: np.ndarray
+    raw: Optional[np.ndarray]
+    metadata: dict
+    outputs: object
+    sensor: object = None
+    timings_s: dict = field(default_factory=dict)
+
+
+def film_weights(spec: KernelSpec):
+    """``(wavelengths_nm, weights (3, n))`` of the spectral film a spec compiles, or ``None``."""
+    if not spec.spectral_film:
+        return None
+    from .sensor.channels import load_sensitivities
+
+    sens = load_sensitivities(spec.sensitivities)
+    return sens.wavelengths_nm, sens.film_weights()
+
+
+def open_engine(loaded, spec: Optional[KernelSpec] = None) -> Engine:
+    """Load the scene of ``loaded`` with the kernel of ``spec`` (default: this frame's own)."""
+    spec = spec if spec is not None else KernelSpec.of(loaded)
+    return Engine(loaded, spec, film_weights(spec))
+
+
+class FramePipeline:
+    """A loaded scene plus everything needed to turn renders into frames.
 
     Parameters
     ----------
     loaded : render.config.LoadedConfig
         The frame config (the scene is loaded from it once).
-    timed, distorted : bool, optional
-        Keep the camera kernel's motion / distortion switches on for frames
-        that need them later (datasets).
+    spec : KernelSpec, optional
+        The kernel to compile; a dataset passes one covering all its frames.
     """
 
-    def __init__(self, loaded, timed=None, distorted=None):
-        self.loaded = loaded
+    #: samples per pixel of the preview that sets an automatic exposure for a moving camera
+    AUTO_EXPOSURE_PREVIEW_SPP = 4
+
+    def __init__(self, loaded, spec: Optional[KernelSpec] = None):
         t0 = time.perf_counter()
-        exposure, line_time = self.shutter(loaded)
-        self.renderer = Renderer(loaded, exposure, line_time, timed=timed, distorted=distorted)
+        self.engine = open_engine(loaded, spec)
         self.load_s = time.perf_counter() - t0
 
-    @staticmethod
-    def shutter(loaded):
-        """Exposure and line time (s) that the camera's ray times span."""
-        s = loaded.cfg.sensor
-        if s is None:
-            return 0.0, 0.0
-        exposure = s.exposure_s if isinstance(s.exposure_s, float) else 0.0
-        return exposure, s.rolling_shutter.line_time_us * 1e-6
-
-    def render(self, loaded, out_dir, stem, frame_index=0, progress=None, extra_metadata=None) -> dict:
-        """Render ``loaded`` (same scene, any camera) and write its files.
+    def frame(self, loaded, frame_index: int = 0, progress: Optional[Callable[[int, int], None]] = None,
+              extra_metadata: Optional[dict] = None) -> Frame:
+        """Render ``loaded`` (same scene, any camera the kernel admits) into a :class:`Frame`.
 
         Parameters
         ----------
         loaded : render.config.LoadedConfig
             This frame's config (camera and sensor may differ from the one
             the scene was loaded with).
-        out_dir : pathlib.Path
-            Folder for the files (created).
-        stem : str
-            File name stem.
         frame_index : int
             Seeds derive from ``(seed, frame_index)``.
         progress : callable, optional
             ``progress(done_spp, spp)`` after each render pass.
         extra_metadata : dict, optional
-            Merged into the JSON (a dataset's sampled values).
-
-        Returns
-        -------
-        dict
-            ``files`` (name -> path), ``metadata``, ``timings_s``, and the
-            arrays ``radiance`` (H, W, 3) and ``ground_truth`` (see
-            :meth:`render.engine.renderer.Renderer.ground_truth`).
+            Merged into the metadata (a dataset's sampled values).
         """
         cfg, cam = loaded.cfg, loaded.camera
+        engine = self.engine
         timings = {}
         seeds = FrameSeeds(cfg.seed, frame_index)
-        exposure, line_time = self.shutter(loaded)
-        self.renderer.set_camera(cam, exposure, line_time)
+        engine.set_camera(cam, loaded.exposure_s, loaded.line_time_s)
         auto_info = None
-        if cfg.sensor is not None and cfg.sensor.exposure_s == "auto" and self.renderer.timed:
+        if cfg.sensor is not None and cfg.sensor.exposure_s == "auto" and engine.timed:
             loaded, auto_info = self._fix_auto_exposure(loaded, seeds)
-            self.renderer.set_camera(cam, *self.shutter(loaded))
+            engine.set_camera(cam, loaded.exposure_s, loaded.line_time_s)
 
         t0 = time.perf_counter()
-        passes = self.renderer.pass_counts(cfg.render.spp)
-        radiance = self.renderer.render_beauty(passes, seeds.mitsuba(len(passes)), progress)
+        passes = engine.pass_counts(cfg.render.spp)
+        radiance = engine.radiance(passes, seeds.mitsuba(len(passes)), progress)
         timings["render"] = time.perf_counter() - t0
         t0 = time.perf_counter()
-        gt = self.renderer.ground_truth()
+        gt = engine.ground_truth()
         timings["ground_truth"] = time.perf_counter() - t0
 
         meta = {
@@ -94,8 +138,8 @@ class FrameRenderer:
             "render": {"spp": sum(passes), "spp_requested": cfg.render.spp, "passes": passes, "pass_seeds": seeds.mitsuba(len(passes)),
                        "max_depth": cfg.render.max_depth, "variant": cfg.render.variant,
                        "sampler": cfg.render.sampler, "threads": cfg.render.threads,
-                       **self.renderer.slice_metadata()},
-            "scene": {"file": cfg.scene.file, "objects": self.renderer.object_names},
+                       **engine.slice_metadata()},
+            "scene": {"file": cfg.scene.file, "objects": engine.object_names},
         }
         from .engine.setup import versions
 
@@ -104,18 +148,13 @@ class FrameRenderer:
             meta.update(extra_metadata)
 
         t0 = time.perf_counter()
-        display, sensor_frame = self._display_image(loaded, radiance, seeds, meta)
+        image, sensor_frame = self._develop(loaded, radiance, seeds, meta)
         if auto_info is not None:
             meta["sensor"]["auto_exposure"] = auto_info
         timings["sensor_isp"] = time.perf_counter() - t0
-
-        t0 = time.perf_counter()
-        files = write_frame(Path(out_dir), stem, cfg.outputs, radiance, gt, display, meta, sensor_frame)
-        timings["write"] = time.perf_counter() - t0
-        return {"files": files, "metadata": meta, "timings_s": timings, "radiance": radiance, "ground_truth": gt}
-
-    #: samples per pixel of the preview that sets an automatic exposure for a moving camera
-    AUTO_EXPOSURE_PREVIEW_SPP = 4
+        return Frame(name=loaded.name, radiance=radiance, ground_truth=gt, image=image,
+                     raw=sensor_frame.raw if sensor_frame is not None else None, metadata=meta,
+                     outputs=cfg.outputs, sensor=sensor_frame, timings_s=timings)
 
     def _fix_auto_exposure(self, loaded, seeds):
         """Choose ``exposure_s = "auto"`` before the render when ray times depend on it.
@@ -132,22 +171,18 @@ class FrameRenderer:
         info : dict
             The auto-exposure record, with ``preview_spp``.
         """
-        import copy
-
         from .sensor.channels import channels_for
         from .sensor.exposure import auto_exposure
         from .sensor.model import photon_rates
 
         cfg = loaded.cfg
-        counts = self.renderer.pass_counts(self.AUTO_EXPOSURE_PREVIEW_SPP)
-        preview = self.renderer.render_beauty(counts, seeds.mitsuba(len(counts)))
+        counts = self.engine.pass_counts(self.AUTO_EXPOSURE_PREVIEW_SPP)
+        preview = self.engine.radiance(counts, seeds.mitsuba(len(counts)))
         rate = photon_rates(preview, loaded.camera, cfg.sensor, channels_for(cfg))[0]
         exposure_s, info = auto_exposure(rate * cfg.sensor.quantum_efficiency, cfg.sensor)
-        fixed = copy.copy(loaded)
-        fixed.cfg = cfg.model_copy(update={"sensor": cfg.sensor.model_copy(update={"exposure_s": exposure_s})})
-        return fixed, dict(info, chosen_exposure_s=exposure_s, preview_spp=sum(counts))
+        return loaded.with_exposure(exposure_s), dict(info, chosen_exposure_s=exposure_s, preview_spp=sum(counts))
 
-    def _display_image(self, loaded, radiance, seeds, meta):
+    def _develop(self, loaded, radiance, seeds, meta):
         """The 8-bit sRGB image and the raw :class:`~render.sensor.model.SensorFrame`.
 
         Without a ``[sensor]`` table the PNG encodes the clean radiance and
@@ -165,24 +200,36 @@ class FrameRenderer:
         from .sensor.model import simulate
 
         channels = channels_for(cfg)
-        frame = simulate(radiance, loaded.camera, cfg.sensor, seeds.noise_rng(), channels)
-        linear, isp_info = develop(frame, cfg.isp, channels)
-        meta["sensor"] = frame.metadata
+        sensor_frame = simulate(radiance, loaded.camera, cfg.sensor, seeds.noise_rng(), channels)
+        linear, isp_info = develop(sensor_frame, cfg.isp, channels)
+        meta["sensor"] = sensor_frame.metadata
         meta["isp"] = isp_info
-        return srgb_8bit(linear), frame
+        return srgb_8bit(linear), sensor_frame
 
 
-def write_frame(out_dir: Path, stem: str, outputs, radiance, gt, display, meta, sensor_frame=None) -> dict:
+def write_frame(frame: Frame, folder, stem: Optional[str] = None) -> dict:
     """Write the enabled outputs of one frame, each atomically; JSON last.
 
-    ``sensor_frame`` (a :class:`~render.sensor.model.SensorFrame`, with a
-    ``[sensor]`` table) adds ``<stem>_raw.tiff`` (uint16 mosaic in DN, black
-    level included) and, with ``outputs.dng``, ``<stem>.dng``.
+    Parameters
+    ----------
+    frame : Frame
+    folder : path-like
+        Created if missing.
+    stem : str, optional
+        File name stem (default: the frame's ``name``).
 
-    The JSON holds no timings, so the same config and seed give the same files.
+    Returns
+    -------
+    dict of pathlib.Path
+        ``exr``, ``png``, ``raw`` (``<stem>_raw.tiff``, uint16 mosaic in DN,
+        black level included), ``dng`` and ``json``, as enabled by
+        ``frame.outputs`` (raw and DNG need a sensor). The JSON holds no
+        timings, so the same config and seed give the same files.
     """
     from .io.metadata import write_json
 
+    out_dir, stem, outputs = Path(folder), stem or frame.name, frame.outputs
+    radiance, gt, meta = frame.radiance, frame.ground_truth, frame.metadata
     files = {}
     if outputs.exr:
         from .io.exr import write_exr
@@ -196,34 +243,19 @@ def write_frame(out_dir: Path, stem: str, outputs, radiance, gt, display, meta, 
         from .io.images import write_png
 
         files["png"] = out_dir / f"{stem}.png"
-        write_png(files["png"], display)
-    if sensor_frame is not None and outputs.raw:
+        write_png(files["png"], frame.image)
+    if frame.sensor is not None and outputs.raw:
         from .io.images import write_tiff
 
         files["raw"] = out_dir / f"{stem}_raw.tiff"
-        write_tiff(files["raw"], sensor_frame.raw)
-    if sensor_frame is not None and outputs.dng:
+        write_tiff(files["raw"], frame.raw)
+    if frame.sensor is not None and outputs.dng:
         from .io.dng import write_dng
 
-        isp = meta["isp"]
+        s, isp = frame.sensor, meta["isp"]
         files["dng"] = out_dir / f"{stem}.dng"
-        write_dng(files["dng"], sensor_frame.raw, sensor_frame.pattern, sensor_frame.black_level_dn,
-                  sensor_frame.white_level_dn, isp["xyz_to_camera"], isp["as_shot_neutral"])
+        write_dng(files["dng"], s.raw, s.pattern, s.black_level_dn, s.white_level_dn, isp["xyz_to_camera"], isp["as_shot_neutral"])
     if outputs.metadata:
         files["json"] = out_dir / f"{stem}.json"
-        meta = dict(meta, files={k: p.name for k, p in files.items()})
-        write_json(files["json"], meta)
+        write_json(files["json"], dict(meta, files={k: p.name for k, p in files.items()}))
     return files
-
-
-def render_frame(loaded, out_dir, stem=None, progress=None) -> dict:
-    """Render one config into ``out_dir`` (see :meth:`FrameRenderer.render`)."""
-    t0 = time.perf_counter()
-    fr = FrameRenderer(loaded)
-    from .isp.encode import prefetch_colour, thresholds_cached
-
-    if loaded.cfg.sensor is not None or loaded.cfg.outputs.png and not thresholds_cached():
-        prefetch_colour()  # demosaicing (or a first encoding) imports colour-science: overlap it with the render
-    result = fr.render(loaded, out_dir, stem or loaded.name, 0, progress)
-    result["timings_s"] = {"load": fr.load_s, **result["timings_s"], "total": time.perf_counter() - t0}
-    return result

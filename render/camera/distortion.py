@@ -15,6 +15,8 @@ floats and Dr.Jit arrays alike (the renderer's ray generator calls them).
 
 import numpy as np
 
+from .intrinsics import normalised_to_pixel, pixel_to_normalised
+
 #: Newton iterations used to invert the distortion, here and in the renderer.
 UNDISTORT_ITERATIONS = 12
 
@@ -131,12 +133,10 @@ def inverse_error_px(K, k, width, height, step_px=4.0):
         The maximum error in pixels (``inf`` where the inverse does not exist).
     """
     K = np.asarray(K, dtype=float)
-    fx, s, cx, fy, cy = K[0, 0], K[0, 1], K[0, 2], K[1, 1], K[1, 2]
     us = np.unique(np.r_[np.arange(-0.5, width - 0.5, step_px), width - 0.5])
     vs = np.unique(np.r_[np.arange(-0.5, height - 0.5, step_px), height - 0.5])
     u, v = np.meshgrid(us, vs)
-    yd = (v - cy) / fy
-    xd = (u - cx - s * yd) / fx
+    xd, yd = pixel_to_normalised(u, v, K)
     with np.errstate(all="ignore"):
         x, y = undistort(xd, yd, k)
         # one-to-one: the determinant stays positive from the centre outwards
@@ -145,8 +145,7 @@ def inverse_error_px(K, k, width, height, step_px=4.0):
             if not np.all(a * d - b * c > 0):
                 return float("inf")
         xr, yr = distort(x, y, k)
-        u2 = fx * xr + s * yr + cx
-        v2 = fy * yr + cy
+        u2, v2 = normalised_to_pixel(xr, yr, K)
         err = np.hypot(u2 - u, v2 - v)
     if not np.all(np.isfinite(err)):
         return float("inf")

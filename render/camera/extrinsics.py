@@ -54,14 +54,3 @@ def check_rotation(R, key="camera.R", tol=1e-6):
 def camera_centre(R, t):
     """Camera centre in world coordinates, ``C = -R^T t``."""
     return -np.asarray(R, float).T @ np.asarray(t, float)
-
-
-def rotation_about(axis_angle):
-    """Rotation matrix for an axis-angle vector (radians), Rodrigues' formula."""
-    w = np.asarray(axis_angle, float)
-    theta = np.linalg.norm(w)
-    if theta < 1e-15:
-        return np.eye(3)
-    k = w / theta
-    kx = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
-    return np.eye(3) + np.sin(theta) * kx + (1 - np.cos(theta)) * kx @ kx

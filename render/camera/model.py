@@ -19,14 +19,16 @@ affine ``[[1/m, 0, cx], [0, 1/m, cy], [0, 0, 1]]`` (``u = X/m + cx``).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from ..errors import KeyedError
+from ..validation import MAX_PIXELS
 from . import thin_lens
 from .distortion import inverse_error_px, is_identity
 from .extrinsics import camera_centre, check_rotation, look_at
+from .projection import project_points, world_to_camera
 
 #: the inverse distortion must reproduce every pixel to this accuracy
 MAX_UNDISTORT_ERROR_PX = 1e-3
@@ -53,6 +55,9 @@ class CameraModel:
         Orthographic scale.
     pixel_pitch_m : float or None
         Known when intrinsics came from a physical focal length and sensor.
+    intrinsics : {"fx", "focal_length_mm", "fov_deg", "metres_per_pixel"}
+        The config keys K came from: with ``focal_length_mm`` a thin lens's
+        ``fx = s_i / pitch`` follows its focus (:meth:`with_lens`).
     linear_velocity_mps, angular_velocity_radps : (3,) ndarray
         Constant camera motion during the frame, world frame.
     """
@@ -69,6 +74,7 @@ class CameraModel:
     focus_distance_m: float | None = None
     metres_per_pixel: float | None = None
     pixel_pitch_m: float | None = None
+    intrinsics: str = "fx"
     linear_velocity_mps: np.ndarray = field(default_factory=lambda: np.zeros(3))
     angular_velocity_radps: np.ndarray = field(default_factory=lambda: np.zeros(3))
 
@@ -99,6 +105,41 @@ class CameraModel:
     @property
     def has_motion(self) -> bool:
         return bool(np.any(self.linear_velocity_mps) or np.any(self.angular_velocity_radps))
+
+    def with_lens(self, f_number: float | None = None, focus_distance_m: float | None = None) -> "CameraModel":
+        """The same thin-lens camera with another f-number or focus distance.
+
+        With intrinsics from ``focal_length_mm`` and a sensor the image
+        distance, and so ``fx = fy = s_i / pitch``, follows the focus (focus
+        breathing); intrinsics given in pixels stay as they are.
+
+        Raises
+        ------
+        KeyedError
+            ``camera.lens.*`` for a camera without a lens or optics that
+            cannot form an image.
+        """
+        if self.model != "thin_lens":
+            raise KeyedError("camera.lens", f"only the thin_lens model has a lens (model is {self.model!r})")
+        N = self.f_number if f_number is None else float(f_number)
+        s_o = self.focus_distance_m if focus_distance_m is None else float(focus_distance_m)
+        f = self.focal_length_m
+        if not N > 0:
+            raise KeyedError("camera.lens.f_number", f"must be > 0 (got {N})")
+        if not s_o > f:
+            raise KeyedError("camera.lens.focus_distance_m", f"must be beyond the focal length {f * 1e3:g} mm (got {s_o} m): nothing can be in focus")
+        K = self.K.copy()
+        if self.intrinsics == "focal_length_mm":
+            K[0, 0] = K[1, 1] = thin_lens.image_distance(f, s_o) / self.pixel_pitch_m
+        return replace(self, K=K, f_number=N, focus_distance_m=s_o)
+
+    def project(self, points_w) -> np.ndarray:
+        """Pixels ``(u, v)`` of world points through the full model (at the frame's start), shape (N, 2)."""
+        return project_points(np.atleast_2d(points_w), self.R, self.t, self.K, self.dist if self.has_distortion else None, self.model)
+
+    def depth(self, points_w) -> np.ndarray:
+        """Camera-frame z (metres) of world points, shape (N,)."""
+        return world_to_camera(np.atleast_2d(points_w), self.R, self.t)[:, 2]
 
     def fov_deg(self) -> tuple[float, float]:
         """Horizontal and vertical field of view across the pixel edges (degrees, undistorted)."""
@@ -169,7 +210,7 @@ def _lens(cam):
 
 
 def _intrinsics(cam, sensor, f, s_o):
-    """K (3x3) and the pixel pitch (m, or None) from the config's intrinsics group."""
+    """K (3x3), the pixel pitch (m, or None) and the intrinsics group the config gave."""
     W, H = cam.width, cam.height
     groups = [g for g, present in (
         ("fx", cam.fx is not None),
@@ -224,7 +265,7 @@ def _intrinsics(cam, sensor, f, s_o):
     K = np.array([[fx, skew, cx], [0.0, fy, cy], [0.0, 0.0, 1.0]])
     if not np.all(np.isfinite(K)):  # e.g. fov_deg = 1e-300 or metres_per_pixel = 1e-310
         raise KeyedError(_group_key(cam, groups[0]), f"gives a focal length that overflows ({fx:g} x {fy:g} px)")
-    return K, pitch
+    return K, pitch, groups[0]
 
 
 def _group_key(cam, group):
@@ -265,13 +306,13 @@ def camera_from_config(cfg) -> CameraModel:
         For impossible or ambiguous optics, naming the dotted key.
     """
     cam = cfg.camera
-    if cam.width * cam.height > 64_000_000:
-        raise KeyedError("camera.width", f"{cam.width} x {cam.height} is over 64 Mpixel")
+    if cam.width * cam.height > MAX_PIXELS:
+        raise KeyedError("camera.width", f"{cam.width} x {cam.height} is over {MAX_PIXELS / 1e6:g} Mpixel")
     f, N, s_o = _lens(cam)
     # values near the float limit may overflow on the way; the results are checked
     # for finiteness, so numpy's warnings would only add lines to the error output
     with np.errstate(over="ignore", invalid="ignore"):
-        K, pitch = _intrinsics(cam, cfg.sensor, f, s_o)
+        K, pitch, group = _intrinsics(cam, cfg.sensor, f, s_o)
         R, t = _extrinsics(cam)
     d = cam.distortion
     dist = np.array([d.k1, d.k2, d.p1, d.p2, d.k3, d.k4, d.k5, d.k6], float)
@@ -291,6 +332,6 @@ def camera_from_config(cfg) -> CameraModel:
     return CameraModel(
         model=cam.model, width=cam.width, height=cam.height, K=K, dist=dist, R=R, t=t,
         focal_length_m=f, f_number=N, focus_distance_m=s_o,
-        metres_per_pixel=cam.metres_per_pixel, pixel_pitch_m=pitch,
+        metres_per_pixel=cam.metres_per_pixel, pixel_pitch_m=pitch, intrinsics=group,
         linear_velocity_mps=lin, angular_velocity_radps=ang,
     )

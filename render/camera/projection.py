@@ -1,40 +1,96 @@
-"""Pinhole projection in OpenCV conventions.
+"""The camera geometry: one set of functions for numpy and for the render kernel.
 
 Camera frame: +x right, +y down, +z forward. Extrinsics map world to camera,
 ``X_c = R X_w + t``. Pixel ``(0, 0)`` is the centre of the top-left pixel.
-``K = [[fx, s, cx], [0, fy, cy], [0, 0, 1]]``.
+``K = [[fx, s, cx], [0, fy, cy], [0, 0, 1]]`` (for the orthographic model
+the affine ``u = X / m + cx``: ``fx = fy = 1 / m``).
+
+Every function here takes its arrays component by component and uses only
+arithmetic, so the same code runs on numpy arrays (metadata, photometry,
+checks) and on Dr.Jit arrays inside the ray generator of
+:mod:`render.engine.camera`; ``K`` and the distortion coefficients may be
+numpy arrays or nested lists of Dr.Jit values.
+
+==============  ===========================================  ==========================
+model           camera point -> normalised ``(x, y)``         chief ray of ``(x, y)``
+==============  ===========================================  ==========================
+pinhole         ``(X/Z, Y/Z)``, then Brown-Conrady            from the origin along
+thin_lens       (:mod:`render.camera.distortion`)             ``(x, y, 1)``
+orthographic    ``(X, Y)``, never distorted                   from ``(x, y, 0)`` along +z
+==============  ===========================================  ==========================
 """
+
+from __future__ import annotations
 
 import numpy as np
 
 from .distortion import distort, undistort
+from .intrinsics import normalised_to_pixel, pixel_to_normalised
+
+#: models whose rays all leave one centre of projection
+PERSPECTIVE = ("pinhole", "thin_lens")
 
 
-def world_to_camera(points_w, R, t):
+def world_to_camera(points_w, R, t) -> np.ndarray:
     """``X_c = R X_w + t`` for points of shape (N, 3) (metres)."""
     return np.asarray(points_w, float) @ np.asarray(R, float).T + np.asarray(t, float)
 
 
-def camera_to_world(points_c, R, t):
-    """Inverse of :func:`world_to_camera`: ``X_w = R^T (X_c - t)``."""
-    return (np.asarray(points_c, float) - np.asarray(t, float)) @ np.asarray(R, float)
+def camera_to_normalised(X, Y, Z, model: str):
+    """Undistorted normalised coordinates of camera-frame points (see the module table)."""
+    if model == "orthographic":
+        return X, Y
+    return X / Z, Y / Z
 
 
-def normalised_to_pixel(x, y, K):
-    """Apply K: normalised coordinates to pixels ``(u, v)``."""
-    fx, s, cx, fy, cy = K[0][0], K[0][1], K[0][2], K[1][1], K[1][2]
-    return fx * x + s * y + cx, fy * y + cy
+def project_camera(X, Y, Z, model: str, K, dist=None):
+    """Pixel ``(u, v)`` of camera-frame points through the full camera model.
+
+    Parameters
+    ----------
+    X, Y, Z : array_like
+        Camera-frame coordinates (metres), any shape.
+    model : {"pinhole", "thin_lens", "orthographic"}
+    K : (3, 3) array_like
+    dist : sequence of 8 floats, optional
+        ``(k1, k2, p1, p2, k3, k4, k5, k6)``; ``None`` for none (the
+        orthographic model ignores it).
+    """
+    x, y = camera_to_normalised(X, Y, Z, model)
+    if dist is not None and model != "orthographic":
+        x, y = distort(x, y, dist)
+    return normalised_to_pixel(x, y, K)
 
 
-def pixel_to_normalised(u, v, K):
-    """Invert K: pixels ``(u, v)`` to normalised coordinates (skew honoured)."""
-    fx, s, cx, fy, cy = K[0][0], K[0][1], K[0][2], K[1][1], K[1][2]
-    y = (v - cy) / fy
-    x = (u - cx - s * y) / fx
-    return x, y
+def normalised_ray(x, y, model: str):
+    """Chief ray of undistorted normalised coordinates, camera frame.
+
+    Returns
+    -------
+    origin, direction : tuple of 3 (array_like or float)
+        ``direction`` is not normalised (its z is 1). Constant components
+        are Python floats, so that a kernel tracing this adds no operation.
+    """
+    if model == "orthographic":
+        return (x, y, 0.0), (0.0, 0.0, 1.0)
+    return (0.0, 0.0, 0.0), (x, y, 1.0)
 
 
-def project_points(points_w, R, t, K, dist=None):
+def pixel_ray(u, v, model: str, K, dist=None):
+    """Chief ray of pixel positions: the inverse of :func:`project_camera` up to depth.
+
+    Returns
+    -------
+    origin, direction : tuple of 3 array_like
+        Camera frame; ``direction`` has z = 1.
+    """
+    x, y = pixel_to_normalised(u, v, K)
+    if dist is not None and model != "orthographic":
+        x, y = undistort(x, y, dist)
+    return normalised_ray(x, y, model)
+
+
+def project_points(points_w, R, t, K, dist=None, model: str = "pinhole") -> np.ndarray:
     """Project world points to pixels, as ``cv2.projectPoints`` does.
 
     Parameters
@@ -47,6 +103,8 @@ def project_points(points_w, R, t, K, dist=None):
         Intrinsics, pixels.
     dist : sequence of 8 floats, optional
         ``(k1, k2, p1, p2, k3, k4, k5, k6)``; ``None`` for none.
+    model : str
+        See the module table.
 
     Returns
     -------
@@ -54,20 +112,15 @@ def project_points(points_w, R, t, K, dist=None):
         Pixel coordinates ``(u, v)``.
     """
     pc = world_to_camera(points_w, R, t)
-    x, y = pc[:, 0] / pc[:, 2], pc[:, 1] / pc[:, 2]
-    if dist is not None:
-        x, y = distort(x, y, dist)
-    u, v = normalised_to_pixel(x, y, np.asarray(K, float))
+    u, v = project_camera(pc[:, 0], pc[:, 1], pc[:, 2], model, np.asarray(K, float), dist)
     return np.stack([u, v], axis=1)
 
 
-def pixel_rays(u, v, K, dist=None):
-    """Camera-frame ray directions ``(x, y, 1)`` through pixels (not normalised).
+def pixel_rays(u, v, K, dist=None, model: str = "pinhole") -> np.ndarray:
+    """Camera-frame chief-ray directions through pixels, shape (..., 3), z = 1.
 
     The inverse of :func:`project_points` up to depth: undistorts when
     ``dist`` is given.
     """
-    xd, yd = pixel_to_normalised(np.asarray(u, float), np.asarray(v, float), np.asarray(K, float))
-    if dist is not None:
-        xd, yd = undistort(xd, yd, dist)
-    return np.stack([xd, yd, np.ones_like(xd)], axis=-1)
+    _, d = pixel_ray(np.asarray(u, float), np.asarray(v, float), model, np.asarray(K, float), dist)
+    return np.stack(np.broadcast_arrays(*d), axis=-1)

@@ -58,3 +58,19 @@ def dof_limits(f, N, s_o, coc):
     near = s_o * (H - f) / (H + s_o - 2 * f)
     far = s_o * (H - f) / (H - s_o) if s_o < H else float("inf")
     return near, far
+
+
+def lens_ray(x, y, ax, ay, focus):
+    """A thin-lens ray through the aperture point ``(ax, ay)`` (metres, lens plane z = 0).
+
+    It passes through the point ``focus * (x, y, 1)`` of the plane in focus
+    that the chief ray of the undistorted normalised coordinates ``(x, y)``
+    meets, so every ray of a pixel converges there (arithmetic only: numpy or
+    Dr.Jit).
+
+    Returns
+    -------
+    origin, direction : tuple of 3 (array_like or float)
+        Camera frame; ``direction`` is not normalised.
+    """
+    return (ax, ay, 0.0), (x * focus - ax, y * focus - ay, focus)

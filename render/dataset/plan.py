@@ -17,20 +17,19 @@ from pathlib import Path
 
 from pydantic import ValidationError
 
-from ..config import Config, LoadedConfig, key_part, read_toml, validate_with, validation_lines
+from ..config import Config, LoadedConfig, validate_frame
+from ..engine.kernel import COMPILED_KEYS, KernelSpec
 from ..errors import ConfigError, KeyedError
+from ..validation import key_part, read_toml, validation_lines
 from . import sampling
 from .scene_diff import object_changes
 from .spec import DatasetCfg
 
-#: keys a dataset cannot vary, and why (a key, its parents and children are refused)
+#: keys a dataset cannot vary, and why (a key, its parents and children are refused):
+#: what the kernel compiles, and what a dataset holds fixed by its nature
 FIXED_KEYS = {
-    "camera.width": "the image size is compiled into the render kernels: make one dataset per size",
-    "camera.height": "the image size is compiled into the render kernels: make one dataset per size",
-    "camera.model": "the camera model is compiled into the render kernels: make one dataset per model",
+    **COMPILED_KEYS,
     "scene.file": "the scene is loaded once per worker: make one dataset per scene",
-    "render": "render settings (spp, sampler, integrator, variant, threads, time slices) are fixed for a dataset",
-    "sensor.sensitivities": "the spectral sensitivities are compiled into the film",
     "seed": "every frame already has its own seed, SeedSequence([seed, frame])",
     "name": "the dataset has one name",
     "outputs": "every frame writes the same outputs",
@@ -78,9 +77,9 @@ class DatasetPlan:
         Number of frames.
     name : str
         The dataset's name (``name`` or the config file's stem).
-    timed, distorted : bool
-        Whether any frame needs the camera kernel's motion or distortion
-        branch: the kernel is built with them so that no frame recompiles.
+    kernel : render.engine.kernel.KernelSpec
+        The kernel that renders every frame: the motion and distortion
+        branches are on when any frame needs them, so no frame recompiles.
     varying_objects : tuple of int
         Instance ids of the objects that differ from frame 0 in some frame;
         every frame sets them (:meth:`Renderer.set_objects`) on a scene
@@ -97,8 +96,7 @@ class DatasetPlan:
     seed: int
     count: int
     name: str
-    timed: bool
-    distorted: bool
+    kernel: KernelSpec
     varying_objects: tuple
     fingerprint: str
 
@@ -109,12 +107,7 @@ class DatasetPlan:
     def frame(self, index: int) -> tuple[dict, LoadedConfig]:
         """The sampled values and the validated config of frame ``index``."""
         values = self.values(index)
-        return values, frame_config(self.path, self.raw, values)
-
-
-def frame_config(path: Path, raw: dict, values: dict) -> LoadedConfig:
-    """Validate the frame config ``raw`` with the dotted ``values`` set."""
-    return validate_with(path, raw, values)
+        return values, validate_frame(self.path, self.raw, values)
 
 
 def _split(path, line):
@@ -164,10 +157,6 @@ def fingerprint(raw: dict, scene_file: Path) -> str:
     return hashlib.sha256(text.encode("utf-8")).hexdigest()
 
 
-def _moving(loaded) -> bool:
-    return loaded.scene is not None and any(any(o.velocity_mps) for o in loaded.scene.objects)
-
-
 def plan_dataset(path) -> DatasetPlan:
     """Read and validate a dataset config and every one of its frames.
 
@@ -177,18 +166,21 @@ def plan_dataset(path) -> DatasetPlan:
         One ``file: key: message`` line per problem; a frame's problem also
         names the frame (``file: key: frame 12: message``).
     """
-    from ..frame import FrameRenderer
-
     path = Path(path)
     raw = read_toml(path)
     if "dataset" not in raw:
         raise ConfigError(f"{path}: dataset: required by 'render dataset' (a [dataset] table with frames, vary or sweep)")
+    lines = []
     try:
         cfg = Config.model_validate(raw)
     except ValidationError as e:
-        raise ConfigError(validation_lines(path, e))
-    ds = cfg.dataset
-    lines = []
+        lines, cfg = validation_lines(path, e), None
+    try:
+        ds = DatasetCfg.model_validate(raw["dataset"])
+    except ValidationError as e:
+        lines += [line for line in validation_lines(path, e, prefix="dataset") if line not in lines]
+    if lines:
+        raise ConfigError(lines)
     for table in ("vary", "sweep"):
         for key in getattr(ds, table):
             why = _fixed_reason(key)
@@ -199,11 +191,11 @@ def plan_dataset(path) -> DatasetPlan:
 
     base = {k: v for k, v in raw.items() if k != "dataset"}
     count = sampling.frame_count(ds)
-    first_scene, bad_frames, timed, distorted, varying = None, [], False, False, set()
+    first_scene, bad_frames, kernel, varying = None, [], None, set()
     for index in range(count):
         values = sampling.frame_values(ds, cfg.seed, index)
         try:
-            loaded = frame_config(path, base, values)
+            loaded = validate_frame(path, base, values)
             if loaded.scene is not None:
                 if first_scene is None:
                     first_scene = loaded.scene
@@ -215,14 +207,15 @@ def plan_dataset(path) -> DatasetPlan:
         except KeyedError as e:
             bad_frames.append((index, values, [f"{path}: {e.key}: {e.message}"]))
             continue
-        exposure, line_time = FrameRenderer.shutter(loaded)
-        cam = loaded.camera
-        timed = timed or cam.has_motion or line_time > 0 or (_moving(loaded) and exposure > 0)
-        distorted = distorted or cam.has_distortion
+        spec = KernelSpec.of(loaded)
+        try:
+            kernel = spec if kernel is None else kernel.covering(spec)
+        except ValueError as e:  # a value the kernel compiles, changed by a key that is not fixed
+            raise ConfigError(f"{path}: dataset: frame {index}: {e}")
     if bad_frames:
         raise ConfigError(_report(path, count, bad_frames))
 
     abs_path = path.resolve()
     return DatasetPlan(path=abs_path, raw=base, dataset=ds, seed=cfg.seed, count=count, name=cfg.name or path.stem,
-                       timed=timed, distorted=distorted, varying_objects=tuple(sorted(varying)),
+                       kernel=kernel, varying_objects=tuple(sorted(varying)),
                        fingerprint=fingerprint(raw, Path(loaded.cfg.scene.file)))

@@ -24,7 +24,7 @@ import signal
 from concurrent.futures.process import BrokenProcessPool
 
 from ..errors import InputError
-from .worker import render_job
+from .worker import frame_job
 
 #: attempts after the first before a frame counts as failed
 RETRIES = 2
@@ -164,7 +164,7 @@ def run_frames(executor, plan, indices, out_root, on_result, on_failure, retries
         while pending or running:
             while pending and len(running) < executor.slots:
                 index = pending.popleft()
-                running[executor.submit(render_job, plan, index, *args)] = index
+                running[executor.submit(frame_job, plan, index, *args)] = index
             done, _ = executor.wait(running, return_when=cf.FIRST_COMPLETED)
             broken = False
             for future in done:

@@ -30,15 +30,12 @@ from __future__ import annotations
 
 from typing import Annotated, Any, Optional, Union
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import Field, model_validator
 
-Vec3 = Annotated[list[float], Field(min_length=3, max_length=3)]
+from ..validation import Strict, Vec3
+
 Value = Union[float, Annotated[list[float], Field(min_length=1)]]
 Pair = Annotated[list[Value], Field(min_length=2, max_length=2)]
-
-
-class Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", strict=True, allow_inf_nan=False)
 
 
 def _as_list(v) -> list[float]:

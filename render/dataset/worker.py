@@ -1,10 +1,10 @@
 """Render one frame of a dataset: the scene is loaded once per process.
 
-:func:`render_job` is what every runner calls (in this process, in a local
+:func:`frame_job` is what every runner calls (in this process, in a local
 worker process or on a Dask worker). The first frame a process renders loads
 the scene, always as frame 0 shows it; then every frame changes only data:
-the camera through :meth:`~render.engine.renderer.Renderer.set_camera` and
-the varied objects through :meth:`~render.engine.renderer.Renderer.set_objects`
+the camera through :meth:`~render.engine.core.Engine.set_camera` and
+the varied objects through :meth:`~render.engine.core.Engine.set_objects`
 (``dr.opaque`` and ``mi.traverse`` values, so no kernel is compiled again).
 Setting the varied objects in every frame, from the same load-time scene,
 makes a frame's scene (down to the last bit of a re-posed mesh vertex)
@@ -23,6 +23,7 @@ import threading
 import time
 from pathlib import Path
 
+from ..frame import write_frame
 from .exporters import depth_png_mm
 from .plan import stem as frame_stem
 
@@ -34,11 +35,11 @@ class _State:
     """A process's loaded scene: for which dataset, and how many frames it rendered."""
 
     def __init__(self, plan, threads):
-        from ..frame import FrameRenderer
+        from ..frame import FramePipeline
 
         _, loaded = plan.frame(0)
         self.fingerprint = plan.fingerprint
-        self.frame_renderer = FrameRenderer(loaded, timed=plan.timed, distorted=plan.distorted)
+        self.pipeline = FramePipeline(loaded, plan.kernel)
         if threads:  # a worker's share of the cores; the metadata keeps the config's value
             from ..engine.setup import start
 
@@ -60,7 +61,7 @@ def _sha256(path: Path) -> str:
     return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
-def render_job(plan, index: int, out_root=None, threads=None, recycle_after=None) -> dict:
+def frame_job(plan, index: int, out_root=None, threads=None, recycle_after=None) -> dict:
     """Render frame ``index`` of ``plan`` and write its files.
 
     Parameters
@@ -91,18 +92,18 @@ def render_job(plan, index: int, out_root=None, threads=None, recycle_after=None
         state = _renderer(plan, threads, recycle_after)
         if plan.varying_objects:
             scene = loaded.scene
-            state.frame_renderer.renderer.set_objects(
+            state.pipeline.engine.set_objects(
                 {iid: (scene.objects[iid - 1], scene.material_of(scene.objects[iid - 1])) for iid in plan.varying_objects})
         root = Path(out_root) if out_root is not None else Path(tempfile.mkdtemp(prefix="render-frame-"))
         try:
             stem = frame_stem(index)
             extra = {"dataset": {"name": plan.name, "frames": plan.count, "sampled": values}}
-            result = state.frame_renderer.render(loaded, root / "frames", stem, index, extra_metadata=extra)
-            files = dict(result["files"])
+            frame = state.pipeline.frame(loaded, index, extra_metadata=extra)
+            files = write_frame(frame, root / "frames", stem)
             files["depth"] = root / "depth" / f"{stem}.png"
-            depth_png_mm(files["depth"], result["ground_truth"]["Z"])
+            depth_png_mm(files["depth"], frame.ground_truth["Z"])
             state.frames += 1
-            meta = result["metadata"]
+            meta = frame.metadata
             record = {
                 "stem": stem,
                 "frame_index": index,

@@ -6,8 +6,8 @@ centre to an exact circle of diameter ``2 r fx / z`` pixels, so its own size
 can be taken out of the measured blur exactly (:mod:`render.dof.measure`).
 
 Every panel of the sweep gets its own :class:`~render.camera.model.CameraModel`,
-derived by the config loader from the config with ``camera.lens.f_number`` and
-``camera.lens.focus_distance_m`` overridden: with intrinsics from
+the config's camera with another lens
+(:meth:`~render.camera.model.CameraModel.with_lens`): with intrinsics from
 ``focal_length_mm`` + ``sensor_width_mm`` the focused lens's ``fx = s_i / pitch``
 changes with the focus distance (focus breathing), and predictions use each
 panel's own ``fx``.
@@ -15,7 +15,6 @@ panel's own ``fx``.
 
 from __future__ import annotations
 
-import copy
 import math
 from dataclasses import dataclass
 
@@ -100,13 +99,12 @@ def _candidates(dof, scene):
 
 def depth_m(cam: CameraModel, point_w) -> float:
     """Camera-space z (metres) of a world point."""
-    return float((cam.R @ np.asarray(point_w, float) + cam.t)[2])
+    return float(cam.depth(point_w)[0])
 
 
 def project_px(cam: CameraModel, point_w) -> np.ndarray:
-    """Pixel ``(u, v)`` of a world point through the lens centre (no distortion)."""
-    x = cam.R @ np.asarray(point_w, float) + cam.t
-    return (cam.K @ (x / x[2]))[:2]
+    """Pixel ``(u, v)`` of a world point through the lens centre."""
+    return cam.project(point_w)[0]
 
 
 def source_diameter_px(cam: CameraModel, target: Target) -> float:
@@ -137,7 +135,7 @@ def _target_problem(cam, obj) -> str | None:
 def resolve_targets(loaded) -> list[Target]:
     """The validated targets of a loaded config with a ``[dof]`` table."""
     out = []
-    for _, obj in _candidates(loaded.cfg.dof, loaded.scene):
+    for _, obj in _candidates(loaded.dof, loaded.scene):
         r = obj.radius * float(obj.scale_vector()[0])
         out.append(Target(obj.name, np.asarray(obj.position, float), r, tuple(obj.emitter.radiance)))
     return out
@@ -159,21 +157,19 @@ def window_half_px(cam: CameraModel, targets) -> list[int]:
 
 
 # ------------------------------------------------------------------ checks
-def config_problems(cfg, camera: CameraModel, scene) -> list[str]:
+def config_problems(loaded, dof) -> list[str]:
     """``key: message`` for every problem of a ``[dof]`` table (empty when fine).
 
     Parameters
     ----------
-    cfg : render.config.Config
-        Validated keys (``cfg.dof`` is set).
-    camera : CameraModel
-        The config's camera.
-    scene : render.scene.description.Scene or None
-        ``None`` for a Mitsuba XML scene.
+    loaded : render.config.LoadedConfig
+        The validated frame config (its camera and scene).
+    dof : render.dof.config.DofCfg
+        The validated ``[dof]`` table.
     """
-    dof = cfg.dof
-    if cfg.camera.model != "thin_lens":
-        return [f"camera.model: the [dof] sweep needs a 'thin_lens' camera (got {cfg.camera.model!r})"]
+    camera, scene = loaded.camera, loaded.scene
+    if camera.model != "thin_lens":
+        return [f"camera.model: the [dof] sweep needs a 'thin_lens' camera (got {camera.model!r})"]
     out = []
     if camera.has_distortion:
         out.append("camera.distortion: the blur measurement needs an undistorted lens (all coefficients 0)")
@@ -218,16 +214,11 @@ def config_problems(cfg, camera: CameraModel, scene) -> list[str]:
 
 # ------------------------------------------------------------------ sweep
 def _setting(loaded, index, f_number, focus_m) -> Setting:
-    """The :class:`Setting` for one lens, its camera derived by the config loader."""
-    from ..config import set_dotted, validate_dict
-
-    raw = copy.deepcopy(loaded.raw)
-    set_dotted(raw, "camera.lens.f_number", float(f_number))
-    set_dotted(raw, "camera.lens.focus_distance_m", float(focus_m))
-    cam = validate_dict(loaded.path, raw).camera
+    """The :class:`Setting` for one lens: the config's camera with that f-number and focus."""
+    cam = loaded.camera.with_lens(f_number=float(f_number), focus_distance_m=float(focus_m))
     f, s_o = cam.focal_length_m, cam.focus_distance_m
     pitch = thin_lens.image_distance(f, s_o) / cam.fx  # what one pixel of this image spans on the sensor
-    dof = loaded.cfg.dof
+    dof = loaded.dof
     if dof.coc_mm is not None:
         coc_m = dof.coc_mm * 1e-3
     else:
@@ -239,7 +230,7 @@ def _setting(loaded, index, f_number, focus_m) -> Setting:
 
 def plan_sweep(loaded) -> list[Setting]:
     """The panels: focus distances down (outer loop), f-numbers across (inner loop)."""
-    dof = loaded.cfg.dof
+    dof = loaded.dof
     pairs = [(s, n) for s in dof.focus_distances_m for n in dof.f_numbers]
     return [_setting(loaded, i, n, s) for i, (s, n) in enumerate(pairs)]
 
@@ -253,7 +244,7 @@ def plan_focus_pull(loaded, first_index: int) -> list[Setting]:
     first_index : int
         Seed index of the first frame (after the panels').
     """
-    dof = loaded.cfg.dof
+    dof = loaded.dof
     if dof.gif_focus_range_m is not None:
         near, far = dof.gif_focus_range_m
     else:

@@ -1,9 +1,10 @@
 """``render dof``: render the sweep, measure every target, write the pictures and the table.
 
-One :class:`~render.engine.renderer.Renderer` (one loaded scene, one
-compiled kernel) renders every panel and every frame of the focus pull: the
-lens changes through :meth:`~render.engine.renderer.Renderer.set_camera`,
-whose values are all ``dr.opaque``, so nothing recompiles.
+One :class:`~render.engine.core.Engine` (one loaded scene, one compiled
+kernel: the lens is data, :mod:`render.engine.kernel`) renders every panel and
+every frame of the focus pull: the lens changes through
+:meth:`~render.engine.core.Engine.set_camera`, whose values are all
+``dr.opaque``, so nothing recompiles.
 """
 
 from __future__ import annotations
@@ -14,7 +15,6 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import ConfigError
 from .plan import Setting, depth_m, plan_focus_pull, plan_sweep, project_px, resolve_targets, source_diameter_px, window_half_px
 from .table import DofRow
 
@@ -61,12 +61,12 @@ class DofResult:
     timings_s: dict = field(default_factory=dict)
 
 
-def _render(renderer, setting: Setting, spp: int, seed: int) -> np.ndarray:
+def _render(engine, setting: Setting, spp: int, seed: int) -> np.ndarray:
     from ..seeds import FrameSeeds
 
-    renderer.set_camera(setting.camera)
-    counts = renderer.pass_counts(spp)
-    return renderer.render_beauty(counts, FrameSeeds(seed, setting.index).mitsuba(len(counts)))
+    engine.set_camera(setting.camera)
+    counts = engine.pass_counts(spp)
+    return engine.radiance(counts, FrameSeeds(seed, setting.index).mitsuba(len(counts)))
 
 
 def measure_panel(setting: Setting, radiance: np.ndarray, targets) -> list[DofRow]:
@@ -89,13 +89,14 @@ def measure_panel(setting: Setting, radiance: np.ndarray, targets) -> list[DofRo
     return rows
 
 
-def run_dof(config, out_dir, progress=None) -> DofResult:
+def run_dof(loaded, out_dir, progress=None) -> DofResult:
     """Render a depth-of-field sweep and write its pictures and table.
 
     Parameters
     ----------
-    config : str, pathlib.Path or render.config.LoadedConfig
-        A config with a ``[dof]`` table and a ``thin_lens`` camera.
+    loaded : render.config.LoadedConfig
+        A config with a validated ``[dof]`` table (:func:`render.api.load_config`)
+        and a ``thin_lens`` camera.
     out_dir : path-like
         Folder for :data:`FILES` (created; nothing is written before the
         config, every panel's lens and every target have been validated).
@@ -106,19 +107,9 @@ def run_dof(config, out_dir, progress=None) -> DofResult:
     -------
     DofResult
 
-    Raises
-    ------
-    ConfigError
-        A bad config (one ``file: key: message`` line per problem), or one
-        without ``[dof]``.
     """
-    from ..config import LoadedConfig, load_config
-
     t_start = time.perf_counter()
-    loaded = config if isinstance(config, LoadedConfig) else load_config(config)
-    dof = loaded.cfg.dof
-    if dof is None:
-        raise ConfigError(f"{loaded.path}: dof: required for `render dof`: a [dof] table with f_numbers and focus_distances_m")
+    dof = loaded.dof
     settings = plan_sweep(loaded)
     pull = plan_focus_pull(loaded, first_index=len(settings))
     targets = resolve_targets(loaded)
@@ -126,16 +117,16 @@ def run_dof(config, out_dir, progress=None) -> DofResult:
     total = len(settings) + len(pull)
     timings = {"plan": time.perf_counter() - t_start}
 
-    from ..engine.renderer import Renderer
+    from ..frame import open_engine
     from .display import display_rgb8
 
     t0 = time.perf_counter()
-    renderer = Renderer(loaded)
+    engine = open_engine(loaded)
     timings["load"] = time.perf_counter() - t0
     t0 = time.perf_counter()
     radiance, rows = [], []
     for k, s in enumerate(settings):
-        radiance.append(_render(renderer, s, loaded.cfg.render.spp, loaded.cfg.seed))
+        radiance.append(_render(engine, s, loaded.cfg.render.spp, loaded.cfg.seed))
         rows.extend(measure_panel(s, radiance[-1], targets))
         if progress:
             progress(k + 1, total)
@@ -143,7 +134,7 @@ def run_dof(config, out_dir, progress=None) -> DofResult:
     t0 = time.perf_counter()
     pull_pictures = []
     for k, s in enumerate(pull):
-        pull_pictures.append(display_rgb8(_render(renderer, s, dof.gif_spp, loaded.cfg.seed), peak))
+        pull_pictures.append(display_rgb8(_render(engine, s, dof.gif_spp, loaded.cfg.seed), peak))
         if progress:
             progress(len(settings) + k + 1, total)
     timings["render_focus_pull"] = time.perf_counter() - t0

@@ -1,11 +1,12 @@
 """The camera as a Mitsuba sensor written in Python: full OpenCV model.
 
-One ray generator serves every model: pixel -> K^-1 (skew honoured) ->
-Brown-Conrady undistortion (Newton, :mod:`render.camera.distortion`, the very
-same function the numpy code uses) -> pinhole ray, thin-lens ray through a
-point of the aperture towards the plane in focus, or orthographic ray ->
-camera pose at the ray's time (constant linear and angular velocity, rolling
-shutter row delay) -> world.
+One ray generator serves every model, written with the camera geometry of
+:mod:`render.camera` (the very functions the numpy code uses, traced here on
+Dr.Jit arrays): pixel -> K^-1 (skew honoured) -> Brown-Conrady undistortion
+(Newton) -> chief ray of the model (:func:`render.camera.projection.pixel_ray`)
+or thin-lens ray through a point of the aperture towards the plane in focus
+(:func:`render.camera.thin_lens.lens_ray`) -> camera pose at the ray's time
+(constant linear and angular velocity, rolling shutter row delay) -> world.
 
 Mitsuba traces ``sample_ray`` into its megakernel. Every number that a frame
 may change is a ``dr.opaque`` value, so changing the pose, intrinsics,
@@ -27,7 +28,10 @@ import numpy as np
 
 from ..camera.distortion import undistort
 from ..camera.extrinsics import camera_centre
-from ..sensor.rolling_shutter import row_overlap
+from ..camera.intrinsics import pixel_to_normalised
+from ..camera.projection import normalised_ray
+from ..camera.thin_lens import lens_ray
+from .slices import row_overlap
 
 PLUGIN = "opencv_camera"
 
@@ -62,7 +66,8 @@ class OpenCVCamera(mi.Sensor):
     # ------------------------------------------------------------ parameters
     def _set(self, fx, fy, cx, cy, skew, dist, Rc2w, centre, lens_radius, focus, exposure, line_time,
              velocity, axis, omega):
-        self.fx, self.fy, self.cx, self.cy, self.skew = (_opaque(v) for v in (fx, fy, cx, cy, skew))
+        fx, fy, cx, cy, skew = (_opaque(v) for v in (fx, fy, cx, cy, skew))
+        self.K = [[fx, skew, cx], [0.0, fy, cy], [0.0, 0.0, 1.0]]
         self.k = [_opaque(v) for v in dist]
         self.Rc2w = [[_opaque(Rc2w[i, j]) for j in range(3)] for i in range(3)]
         self.centre = mi.Point3f(*(_opaque(v) for v in centre))
@@ -99,8 +104,8 @@ class OpenCVCamera(mi.Sensor):
     def set_slice(self, start_s, length_s, weight):
         """Restrict each row's ray times to its share of the current time slice.
 
-        Moving objects are rendered in slices (:mod:`render.sensor.rolling_shutter`,
-        :func:`~render.sensor.rolling_shutter.row_overlap` gives these arrays;
+        Moving objects are rendered in slices (:mod:`render.engine.slices`,
+        :func:`~render.engine.slices.row_overlap` gives these arrays;
         the whole frame is the slice ``(-inf, inf)``). The arrays are computed
         in float64 on the host, so that the slices of a row sum to 1 to float32
         precision whatever the absolute time; they are data, not literals, so
@@ -132,7 +137,8 @@ class OpenCVCamera(mi.Sensor):
             w = w * c + dr.cross(k, w) * s + k * (dr.dot(k, w) * (1.0 - c))
         return w
 
-    def _centre_at(self, tau):
+    def centre_at(self, tau):
+        """World position of the camera centre at time ``tau`` (seconds)."""
         if self.timed:
             return self.centre + self.velocity * tau
         return self.centre
@@ -156,21 +162,15 @@ class OpenCVCamera(mi.Sensor):
         direction : mi.Vector3f
             Unit length.
         """
-        yd = (v - self.cy) / self.fy
-        xd = (u - self.cx - self.skew * yd) / self.fx
-        if self.orthographic:  # K is affine here: 1/fx metres per pixel
-            o_c = mi.Vector3f(xd, yd, 0.0)
-            d_c = mi.Vector3f(0.0, 0.0, 1.0)
+        xd, yd = pixel_to_normalised(u, v, self.K)
+        x, y = undistort(xd, yd, self.k) if self.distorted and not self.orthographic else (xd, yd)
+        if self.thin_lens and aperture is not None:
+            a = mi.warp.square_to_uniform_disk_concentric(aperture) * self.lens_radius
+            o, d = lens_ray(x, y, a.x, a.y, self.focus)
         else:
-            x, y = undistort(xd, yd, self.k) if self.distorted else (xd, yd)
-            if self.thin_lens and aperture is not None:
-                a = mi.warp.square_to_uniform_disk_concentric(aperture) * self.lens_radius
-                o_c = mi.Vector3f(a.x, a.y, 0.0)
-                d_c = mi.Vector3f(x * self.focus - a.x, y * self.focus - a.y, self.focus)
-            else:
-                o_c = mi.Vector3f(0.0, 0.0, 0.0)
-                d_c = mi.Vector3f(x, y, 1.0)
-        origin = self._centre_at(tau) + self._to_world(o_c, tau)
+            o, d = normalised_ray(x, y, "orthographic" if self.orthographic else "pinhole")
+        o_c, d_c = mi.Vector3f(*o), mi.Vector3f(*d)
+        origin = self.centre_at(tau) + self._to_world(o_c, tau)
         direction = dr.normalize(self._to_world(d_c, tau))
         return mi.Point3f(origin), direction
 

@@ -28,14 +28,11 @@ import math
 from typing import Annotated, Literal, Optional
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import Field, model_validator
 
-from ..config import FileName, typed_union
 from ..errors import KeyedError
+from ..validation import FileName, NonNegFloat, PositiveFloat, Strict, Vec3, typed_union
 
-PositiveFloat = Annotated[float, Field(gt=0)]
-NonNegFloat = Annotated[float, Field(ge=0)]
-Vec3 = Annotated[list[float], Field(min_length=3, max_length=3)]
 RGB = Annotated[list[NonNegFloat], Field(min_length=3, max_length=3)]
 
 SHAPE_FIELDS = {
@@ -61,10 +58,6 @@ METALS = (
     "ThF4_palik", "TiC", "TiC_palik", "TiN", "TiN_palik", "TiO2", "TiO2-e", "TiO2-e_palik", "TiO2_palik", "VC",
     "VC_palik", "VN", "VN_palik", "V_palik", "W", "a-C", "d-C", "d-C_palik",
 )
-
-
-class Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", strict=True, allow_inf_nan=False)
 
 
 class Checkerboard(Strict):
@@ -269,12 +262,6 @@ class Scene(Strict):
 
     def material_of(self, obj: Object) -> Material:
         return self.materials[obj.material] if isinstance(obj.material, str) else obj.material
-
-    def object(self, name: str) -> Object:
-        for obj in self.objects:
-            if obj.name == name:
-                return obj
-        raise KeyError(name)
 
     def instance_id(self, name: str) -> int:
         """1-based id of the named object (0 is the background)."""

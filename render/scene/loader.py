@@ -8,8 +8,8 @@ from pathlib import Path
 
 from pydantic import ValidationError
 
-from ..config import file_problem, join_key, key_part, read_toml, validation_items, validation_lines
 from ..errors import ConfigError, InputError, SceneError
+from ..validation import file_problem, join_key, key_part, read_toml, validation_items, validation_lines
 from .description import Scene
 
 

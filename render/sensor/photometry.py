@@ -28,6 +28,7 @@ import math
 import numpy as np
 
 from ..camera import thin_lens
+from ..camera.intrinsics import pixel_to_normalised
 
 #: f-number for the photometry of a pinhole or orthographic camera when
 #: ``[sensor] f_number`` is not given (a pinhole has no aperture to speak of)
@@ -76,12 +77,8 @@ def cos4(cam) -> np.ndarray:
     H, W = cam.height, cam.width
     if cam.model == "orthographic":
         return np.ones((H, W), np.float32)
-    K = np.asarray(cam.K, float)
-    fx, s, cx, fy, cy = K[0, 0], K[0, 1], K[0, 2], K[1, 1], K[1, 2]
-    y = (np.arange(H, dtype=np.float64) - cy) / fy
-    u = np.arange(W, dtype=np.float64)
-    x = (u[None, :] - cx - s * y[:, None]) / fx
-    c2 = 1.0 / (1.0 + x * x + (y * y)[:, None])
+    x, y = pixel_to_normalised(np.arange(W, dtype=np.float64)[None, :], np.arange(H, dtype=np.float64)[:, None], np.asarray(cam.K, float))
+    c2 = 1.0 / (1.0 + x * x + y * y)
     return (c2 * c2).astype(np.float32)
 
 

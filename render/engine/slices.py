@@ -1,4 +1,4 @@
-"""Rolling-shutter row timing and the time slices of moving objects (numpy).
+"""Rolling-shutter row timing and the time slices of moving objects (numpy; engine only).
 
 Time runs from the start of the frame, in seconds. Row ``r`` (top row 0)
 integrates light over its window ``[r * line_time, r * line_time + exposure]``;
@@ -24,7 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..camera.distortion import distort
+from ..camera.projection import project_camera
 
 #: image motion (pixels) of any moving object within one slice that the
 #: automatic slice count aims for: the pose error is then about half of it
@@ -102,17 +102,9 @@ def image_speed_px_per_s(points_w, velocity_mps, duration_s: float, cam) -> floa
     t = np.linspace(0.0, duration_s, _SPEED_STEPS + 1)
     pw = np.asarray(points_w, float)[None, :, :] + t[:, None, None] * v  # (T, N, 3)
     pc = pw @ np.asarray(cam.R, float).T + np.asarray(cam.t, float)
-    if cam.model == "orthographic":  # affine K: u = X / m + cx
-        x, y = pc[..., 0], pc[..., 1]
-    else:
-        if np.any(pc[..., 2] <= _NEAR_M):
-            return math.inf
-        x, y = pc[..., 0] / pc[..., 2], pc[..., 1] / pc[..., 2]
-        if cam.has_distortion:
-            x, y = distort(x, y, cam.dist)
-    K = cam.K
-    u = K[0, 0] * x + K[0, 1] * y + K[0, 2]
-    w = K[1, 1] * y + K[1, 2]
+    if cam.model != "orthographic" and np.any(pc[..., 2] <= _NEAR_M):
+        return math.inf
+    u, w = project_camera(pc[..., 0], pc[..., 1], pc[..., 2], cam.model, cam.K, cam.dist if cam.has_distortion else None)
     step = np.hypot(np.diff(u, axis=0), np.diff(w, axis=0))
     return float(step.max() / (duration_s / _SPEED_STEPS))
 

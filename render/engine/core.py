@@ -16,7 +16,8 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import EngineError, SceneError
-from ..sensor import rolling_shutter
+from . import slices
+from .kernel import KernelSpec
 from .setup import start
 
 #: samples per pass: passes are few and large, since each pass starts the
@@ -57,63 +58,60 @@ def _aligned(a: np.ndarray, alignment: int = 64) -> np.ndarray:
     return out
 
 
-def _film(cfg, cam) -> dict:
-    """An RGB ``hdrfilm``; in the spectral variant with a sensor, a ``specfilm``
-    whose three channels are the sensor's weights ``S_c(lambda) lambda / 1 um``
-    (:mod:`render.sensor.channels`)."""
-    base = {"width": cam.width, "height": cam.height, "rfilter": {"type": "box"}}
-    if cfg.render.variant != "llvm_ad_spectral" or cfg.sensor is None:
+def _film(spec: KernelSpec, film_weights) -> dict:
+    """An RGB ``hdrfilm``; with ``film_weights`` (spectral variant with a sensor) a
+    ``specfilm`` whose three channels are the sensor's weights ``S_c(lambda) lambda / 1 um``
+    (:meth:`render.sensor.channels.Sensitivities.film_weights`)."""
+    base = {"width": spec.width, "height": spec.height, "rfilter": {"type": "box"}}
+    if film_weights is None:
         return {"type": "hdrfilm", "pixel_format": "rgb", **base}
-    from ..sensor.channels import load_sensitivities
-
-    sens = load_sensitivities(cfg.sensor.sensitivities)
-    wl = ", ".join(f"{w:.6f}" for w in sens.wavelengths_nm)
+    wavelengths_nm, weights = film_weights
+    wl = ", ".join(f"{w:.6f}" for w in wavelengths_nm)
     film = {"type": "specfilm", "component_format": "float32", **base}
-    for i, weights in enumerate(sens.film_weights()):  # specfilm orders channels by name: ch0 R, ch1 G, ch2 B
-        film[f"ch{i}"] = {"type": "irregular", "wavelengths": wl, "values": ", ".join(f"{v:.9g}" for v in weights)}
+    for i, channel in enumerate(weights):  # specfilm orders channels by name: ch0 R, ch1 G, ch2 B
+        film[f"ch{i}"] = {"type": "irregular", "wavelengths": wl, "values": ", ".join(f"{v:.9g}" for v in channel)}
     return film
 
 
-class Renderer:
-    """A Mitsuba scene with our camera, loaded once.
+class Engine:
+    """A Mitsuba scene with our camera, loaded once; renders radiance and ground truth.
 
     Parameters
     ----------
     loaded : render.config.LoadedConfig
-        The validated config (camera, scene, render settings).
-    exposure_s, line_time_s : float
-        Exposure of one row and rolling-shutter line time (seconds): the
-        camera spreads ray times over them when it moves, the shutter rolls
-        or objects move.
-    timed, distorted : bool, optional
-        Force the structural switches of the camera kernel on (a dataset whose
-        frames vary motion or distortion keeps one kernel for all frames).
+        The validated config (camera, scene, render settings, shutter).
+    spec : KernelSpec, optional
+        What the kernel compiles (default ``KernelSpec.of(loaded)``); a
+        dataset passes one that covers all its frames, so no frame recompiles.
+    film_weights : tuple, optional
+        ``(wavelengths_nm (n,), weights (3, n))`` of a spectral film; ``None``
+        for RGB. Required when ``spec.spectral_film``.
     """
 
-    def __init__(self, loaded, exposure_s: float = 0.0, line_time_s: float = 0.0, timed=None, distorted=None):
+    def __init__(self, loaded, spec: KernelSpec | None = None, film_weights=None):
         cfg = loaded.cfg
-        self.mi = mi = start(cfg.render.variant, cfg.render.threads)
+        self.spec = spec = spec if spec is not None else KernelSpec.of(loaded)
+        if spec.spectral_film != (film_weights is not None):
+            raise ValueError("film_weights go with a spectral film (spec.spectral_film), and only there")
+        self.mi = mi = start(spec.variant, cfg.render.threads)
         cam = loaded.camera
-        self.width, self.height = cam.width, cam.height
-        moving = loaded.scene is not None and any(np.any(o.velocity_mps) for o in loaded.scene.objects)
-        self.timed = bool(timed) or cam.has_motion or line_time_s > 0 or moving and exposure_s > 0
+        self.width, self.height = spec.width, spec.height
+        self.timed, self.distorted = spec.timed, spec.distorted
         self.time_slices, self.max_time_slices = cfg.render.time_slices, cfg.render.max_time_slices
-        self.distorted = bool(distorted) or cam.has_distortion
-        self.spp = cfg.render.spp
         sensor = {
             "type": "opencv_camera",
-            "orthographic": cam.model == "orthographic",
-            "thin_lens": cam.model == "thin_lens",
+            "orthographic": spec.model == "orthographic",
+            "thin_lens": spec.model == "thin_lens",
             "distorted": self.distorted,
             "timed": self.timed,
             "shutter_open": 0.0,
             "shutter_close": 1.0 if self.timed else 0.0,
-            "film": _film(cfg, cam),
+            "film": _film(spec, film_weights),
             # every pass sets its own count (pass_counts); 1 loads without the
             # stratified samplers' "rounded up" warning for counts like 37
-            "sampler": {"type": cfg.render.sampler, "sample_count": 1},
+            "sampler": {"type": spec.sampler, "sample_count": 1},
         }
-        integrator = {"type": "path", "max_depth": cfg.render.max_depth}
+        integrator = {"type": "path", "max_depth": spec.max_depth}
         self.moving = None  # objects with a velocity (a Mitsuba XML scene has none)
         t0 = time.perf_counter()
         try:
@@ -136,7 +134,7 @@ class Renderer:
             raise SceneError(f"{cfg.scene.file}: Mitsuba cannot load the scene: {str(e).splitlines()[0] if str(e) else type(e).__name__}")
         self.load_s = time.perf_counter() - t0
         self.sensor = self.scene.sensors()[0]
-        self.set_camera(cam, exposure_s, line_time_s)
+        self.set_camera(cam, loaded.exposure_s, loaded.line_time_s)
         self._id_table = self._instance_table()
         self._loaded_scene = loaded.scene  # object poses at load time, for set_objects
         self._object_params = None  # mi.traverse(scene), made by the first set_objects
@@ -185,33 +183,31 @@ class Renderer:
     # ------------------------------------------------------------ camera
     def set_camera(self, cam, exposure_s: float = 0.0, line_time_s: float = 0.0):
         """Change the camera without recompiling (same size and structure)."""
-        if (cam.width, cam.height) != (self.width, self.height):
-            raise EngineError("the image size is part of the compiled kernel: load a new Renderer to change it")
-        needs_time = cam.has_motion or line_time_s > 0 or bool(self.moving) and exposure_s > 0
-        if cam.has_distortion and not self.distorted or needs_time and not self.timed:
-            raise EngineError("distortion or motion was off when the scene was loaded: load a new Renderer")
+        problem = self.spec.admits(cam, exposure_s, line_time_s)
+        if problem:
+            raise EngineError(problem)
         self.sensor.configure(cam, exposure_s, line_time_s)
         self.camera = cam
         self.exposure_s, self.line_time_s = exposure_s, line_time_s
-        self.slices = self._plan_slices()
+        self.slice_plan = self._plan_slices()
 
     def _plan_slices(self):
         """Time slices for the moving objects (one slice when nothing moves)."""
         H, lt, exp = self.height, self.line_time_s, self.exposure_s
         if not self.moving or not self.timed:
-            return rolling_shutter.plan_slices(H, lt, exp, 1)
-        duration = rolling_shutter.frame_duration_s(H, lt, exp)
-        speed = max(rolling_shutter.image_speed_px_per_s(c, v, duration, self.camera) for c, v in self.moving.bbox_corners)
+            return slices.plan_slices(H, lt, exp, 1)
+        duration = slices.frame_duration_s(H, lt, exp)
+        speed = max(slices.image_speed_px_per_s(c, v, duration, self.camera) for c, v in self.moving.bbox_corners)
         count = self.time_slices
         if count == "auto":
-            count = rolling_shutter.auto_slice_count(speed, duration, self.max_time_slices)
-        return rolling_shutter.plan_slices(H, lt, exp, count, speed)
+            count = slices.auto_slice_count(speed, duration, self.max_time_slices)
+        return slices.plan_slices(H, lt, exp, count, speed)
 
     def slice_metadata(self) -> dict:
         """What the frame's JSON records of the time slices (empty when nothing moves)."""
         if not self.moving:
             return {}
-        plan = self.slices
+        plan = self.slice_plan
         return {"time_slices": plan.count, "time_slices_rendered": sum(plan.active(k) for k in range(plan.count)),
                 "slice_motion_px": plan.motion_px if np.isfinite(plan.motion_px) else None,
                 "slice_bounds_s": plan.bounds_s.tolist()}
@@ -292,13 +288,13 @@ class Renderer:
             self.mi.set_log_level(level)
         return counts
 
-    def render_beauty(self, counts, seeds, progress=None) -> np.ndarray:
+    def radiance(self, counts, seeds, progress=None) -> np.ndarray:
         """Path-traced linear radiance, float32 array (H, W, 3).
 
         With moving objects the frame is the sum of its time slices
-        (:attr:`slices`): each slice renders every pass with the objects at
+        (:attr:`slice_plan`): each slice renders every pass with the objects at
         the slice's pose and the camera's ray times restricted to the slice
-        (slice ``k`` of a pass uses :func:`rolling_shutter.slice_seed`); slices
+        (slice ``k`` of a pass uses :func:`slices.slice_seed`); slices
         that no row sees are skipped. Every row thus gets at least ``spp``
         samples within its exposure.
 
@@ -314,7 +310,7 @@ class Renderer:
         if len(seeds) < len(counts):
             raise ValueError(f"{len(counts)} passes need as many seeds (got {len(seeds)})")
         total = sum(counts)
-        plan = self.slices
+        plan = self.slice_plan
         active = [k for k in range(plan.count) if plan.active(k)]
         acc = None
         done = 0
@@ -322,15 +318,15 @@ class Renderer:
             for k in active:
                 if self.moving:
                     self.moving.set_time(float(plan.pose_times_s[k]))
-                self.sensor.set_slice(*rolling_shutter.row_overlap(self.height, self.line_time_s, self.exposure_s, *plan.kernel_bounds(k)))
+                self.sensor.set_slice(*slices.row_overlap(self.height, self.line_time_s, self.exposure_s, *plan.kernel_bounds(k)))
                 for n, seed in zip(counts, seeds):
-                    img = np.asarray(self.mi.render(self.scene, spp=n, seed=rolling_shutter.slice_seed(seed, k)), dtype=np.float64)
+                    img = np.asarray(self.mi.render(self.scene, spp=n, seed=slices.slice_seed(seed, k)), dtype=np.float64)
                     acc = img * n if acc is None else acc + img * n
                     done += n
                     if progress:
                         progress(done // len(active), total)
         finally:  # back to the whole frame
-            self.sensor.set_slice(*rolling_shutter.row_overlap(self.height, self.line_time_s, self.exposure_s, -np.inf, np.inf))
+            self.sensor.set_slice(*slices.row_overlap(self.height, self.line_time_s, self.exposure_s, -np.inf, np.inf))
         return (acc / total).astype(np.float32)
 
     def ground_truth(self) -> dict:
@@ -340,7 +336,7 @@ class Renderer:
         middle of its own exposure. Moving objects are posed once per group of
         rows whose label times fall in the same time slice, at the group's
         mean label time: a label is then off by at most half a slice's motion
-        (:attr:`slices`, ``motion_px``).
+        (:attr:`slice_plan`, ``motion_px``).
 
         Returns
         -------
@@ -354,7 +350,7 @@ class Renderer:
         rows = np.arange(H)
         if self.moving:
             label_times = rows * self.line_time_s + 0.5 * self.exposure_s if self.timed else np.zeros(H)
-            groups = self.slices.label_groups(label_times)
+            groups = self.slice_plan.label_groups(label_times)
         else:
             groups = [(None, rows)]
         out = {"Z": np.empty((H, W), np.float32), "distance": np.empty((H, W), np.float32),
@@ -382,7 +378,7 @@ class Renderer:
         si = self.scene.ray_intersect(mi.Ray3f(origin, direction))
         valid = si.is_valid()
         inf = mi.Float(float("inf"))
-        z = dr.select(valid, dr.dot(si.p - sensor._centre_at(tau), sensor.forward_axis(tau)), inf)
+        z = dr.select(valid, dr.dot(si.p - sensor.centre_at(tau), sensor.forward_axis(tau)), inf)
         dist = dr.select(valid, si.t, inf)
         normal = dr.select(valid, si.n, mi.Vector3f(0.0))
         rid = dr.select(valid, dr.reinterpret_array(mi.UInt32, si.shape), 0)

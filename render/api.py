@@ -1,0 +1,117 @@
+"""The Python API: load a config, render a frame, write its files.
+
+These three functions are what ``render image`` runs, and what a notebook or
+a script needs (``docs/python.md``)::
+
+    import render
+
+    config = render.load_config("configs/cornell_box.toml", {"render.spp": 16})
+    frame = render.render_frame(config)
+    frame.radiance            # (H, W, 3) float32, linear radiance
+    frame.ground_truth["Z"]   # (H, W) float32, planar depth in metres
+    render.write_frame(frame, "outputs/cornell_box")
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Callable, Optional, Union
+
+from pydantic import ValidationError
+
+from .config import COMMAND_TABLES, LoadedConfig, validate_frame
+from .errors import ConfigError
+from .frame import Frame, FramePipeline, write_frame
+from .validation import read_toml, validation_lines
+
+#: the name error lines give a config passed as a dict
+DICT_SOURCE = "<dict>"
+
+
+def _command_tables(loaded: LoadedConfig) -> list[str]:
+    """Validate ``[dof]`` and ``[dataset]`` (when present) into ``loaded``; their problem lines."""
+    from .dataset.spec import DatasetCfg
+    from .dof.config import DofCfg
+    from .dof.plan import config_problems
+
+    path, lines = loaded.path, []
+    for key, schema in (("dataset", DatasetCfg), ("dof", DofCfg)):
+        table = getattr(loaded.cfg, key)
+        if table is None:
+            continue
+        try:
+            setattr(loaded, key, schema.model_validate(table))
+        except ValidationError as e:
+            lines.extend(validation_lines(path, e, prefix=key))
+    if loaded.dof is not None:
+        lines.extend(f"{path}: {m}" for m in config_problems(loaded, loaded.dof))
+    return lines
+
+
+def load_config(source: Union[str, Path, dict], overrides: Optional[dict] = None) -> LoadedConfig:
+    """Read, validate and derive a config.
+
+    Parameters
+    ----------
+    source : str, pathlib.Path or dict
+        A TOML config file, or an already parsed config (relative file names
+        in a dict resolve against the current folder; error lines name it
+        ``<dict>``).
+    overrides : dict, optional
+        Dotted keys to set after parsing, e.g. ``{"render.spp": 16, "seed": 3}``.
+
+    Returns
+    -------
+    LoadedConfig
+        With the camera model, the scene description and, when the config
+        has them, the validated ``[dof]`` and ``[dataset]`` tables.
+
+    Raises
+    ------
+    ConfigError
+        With one ``file: key: message`` line per problem.
+    """
+    if isinstance(source, dict):
+        path, raw = Path(DICT_SOURCE), source
+    else:
+        path = Path(source)
+        raw = read_toml(path)
+    try:
+        loaded = validate_frame(path, raw, overrides or {})
+        lines = _command_tables(loaded) if any(getattr(loaded.cfg, k) is not None for k in COMMAND_TABLES) else []
+    except RecursionError:  # arrays or inline tables nested deeper than the checks can follow
+        raise ConfigError(f"{path}: nested too deeply")
+    if lines:
+        raise ConfigError(lines)
+    return loaded
+
+
+def render_frame(config: Union[LoadedConfig, str, Path, dict], progress: Optional[Callable[[int, int], None]] = None) -> Frame:
+    """Render one frame: radiance, ground truth, sensor and ISP, metadata.
+
+    Parameters
+    ----------
+    config : LoadedConfig, path or dict
+        A loaded config, or anything :func:`load_config` takes.
+    progress : callable, optional
+        ``progress(done_spp, total_spp)`` after each render pass.
+
+    Returns
+    -------
+    Frame
+        The arrays and the metadata; nothing is written (:func:`write_frame`).
+    """
+    loaded = config if isinstance(config, LoadedConfig) else load_config(config)
+    t0 = time.perf_counter()
+    pipeline = FramePipeline(loaded)
+    from .isp.encode import prefetch_colour, thresholds_cached
+
+    if loaded.cfg.sensor is not None or loaded.cfg.outputs.png and not thresholds_cached():
+        prefetch_colour()  # demosaicing (or a first encoding) imports colour-science: overlap it with the render
+    frame = pipeline.frame(loaded, 0, progress)
+    frame.timings_s = {"load": pipeline.load_s, **frame.timings_s, "total": time.perf_counter() - t0}
+    return frame
+
+
+__all__ = ["load_config", "render_frame", "write_frame", "Frame", "LoadedConfig"]

@@ -1,0 +1,61 @@
+"""The ``[camera]`` keys: model, size, intrinsics, pose, lens, distortion, motion.
+
+Which combinations are allowed (one set of intrinsics, one pose, optics that
+can form an image) is checked where the camera is derived,
+:func:`render.camera.model.camera_from_config`.
+"""
+
+from __future__ import annotations
+
+from typing import Annotated, Literal, Optional
+
+from pydantic import Field
+
+from ..validation import MAX_SIDE_PX, PositiveFloat, Strict, Vec3, Mat3
+
+class LensCfg(Strict):
+    f_number: PositiveFloat
+    focus_distance_m: PositiveFloat
+    focal_length_mm: Optional[PositiveFloat] = None
+
+
+class DistortionCfg(Strict):
+    k1: float = 0.0
+    k2: float = 0.0
+    p1: float = 0.0
+    p2: float = 0.0
+    k3: float = 0.0
+    k4: float = 0.0
+    k5: float = 0.0
+    k6: float = 0.0
+
+
+class MotionCfg(Strict):
+    linear_velocity_mps: Vec3 = [0.0, 0.0, 0.0]
+    angular_velocity_dps: Vec3 = [0.0, 0.0, 0.0]
+
+
+class CameraCfg(Strict):
+    model: Literal["pinhole", "thin_lens", "orthographic"] = "pinhole"
+    width: Annotated[int, Field(ge=1, le=MAX_SIDE_PX)] = 640
+    height: Annotated[int, Field(ge=1, le=MAX_SIDE_PX)] = 480
+    # intrinsics, one of three groups (see render.camera.intrinsics)
+    fx: Optional[PositiveFloat] = None
+    fy: Optional[PositiveFloat] = None
+    cx: Optional[float] = None
+    cy: Optional[float] = None
+    skew: float = 0.0
+    focal_length_mm: Optional[PositiveFloat] = None
+    sensor_width_mm: Optional[PositiveFloat] = None
+    fov_deg: Optional[Annotated[float, Field(gt=0, lt=180)]] = None
+    #: orthographic only: metres on the object per pixel (square pixels)
+    metres_per_pixel: Optional[PositiveFloat] = None
+    # extrinsics: position + look_at [+ up]  or  R + t (world -> camera, OpenCV)
+    position: Optional[Vec3] = None
+    look_at: Optional[Vec3] = None
+    up: Optional[Vec3] = None
+    R: Optional[Mat3] = None
+    t: Optional[Vec3] = None
+    lens: Optional[LensCfg] = None
+    distortion: DistortionCfg = DistortionCfg()
+    motion: Optional[MotionCfg] = None

@@ -1,0 +1,34 @@
+"""The ``[render]`` keys: samples, path depth, variant, threads, sampler, time slices.
+
+Plain pydantic (no Mitsuba import): the loader validates them before the
+engine starts.
+"""
+
+from __future__ import annotations
+
+from typing import Annotated, Literal
+
+from pydantic import Field, field_validator
+
+from ..validation import Strict, typed_union
+
+class RenderCfg(Strict):
+    spp: Annotated[int, Field(ge=1, le=1 << 20)] = 64
+    #: Mitsuba's max_depth is a 32-bit int (-1 = unbounded)
+    max_depth: Annotated[int, Field(ge=-1, le=(1 << 31) - 1)] = 8
+    variant: Literal["llvm_ad_rgb", "llvm_ad_spectral"] = "llvm_ad_rgb"
+    threads: Annotated[int, Field(ge=0, le=1024)] = 0
+    #: Mitsuba sampler; stratified ones converge as spp^-0.67 (DESIGN.md)
+    sampler: Literal["multijitter", "stratified", "orthogonal", "independent"] = "multijitter"
+    #: moving objects: renders per frame, each with the objects frozen at one
+    #: pose ("auto": so that they move <= 0.25 px per slice, see render.sensor.rolling_shutter)
+    time_slices: typed_union({"string": Literal["auto"], "number": Annotated[int, Field(ge=1, le=4096)]}, "'auto' or a whole number 1..4096") = "auto"
+    #: upper bound of the "auto" slice count
+    max_time_slices: Annotated[int, Field(ge=1, le=4096)] = 64
+
+    @field_validator("max_depth")
+    @classmethod
+    def _depth(cls, v):
+        if v == 0:
+            raise ValueError("must be -1 (unbounded) or >= 1 (got 0)")
+        return v

@@ -1,0 +1,132 @@
+"""What a frame compiles into its render kernel, and what it only sets as data.
+
+Mitsuba and Dr.Jit compile one megakernel per scene structure. Everything in
+a :class:`KernelSpec` is baked into it: changing any of it needs a new
+:class:`~render.engine.core.Engine` (a new scene load and a compile).
+Everything else (the camera's pose, intrinsics, distortion coefficients, lens,
+exposure, line time, object poses, emitter radiance, RGB colours) is
+``dr.opaque`` or ``mi.traverse`` data and changes between frames for free
+(DESIGN.md, "Facts about the engine").
+
+This is the one place that rule is written: frames, datasets (which keys may
+vary, which switches a dataset's kernel needs) and the depth-of-field sweep
+ask it. Plain Python: importing this module does not start Mitsuba.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+#: dotted config keys whose value is compiled into the kernel, and why
+COMPILED_KEYS = {
+    "camera.width": "the image size is compiled into the render kernels: make one dataset per size",
+    "camera.height": "the image size is compiled into the render kernels: make one dataset per size",
+    "camera.model": "the camera model is compiled into the render kernels: make one dataset per model",
+    "render": "render settings (spp, sampler, integrator, variant, threads, time slices) are fixed for a dataset",
+    "sensor.sensitivities": "the spectral sensitivities are compiled into the film",
+}
+
+
+def needs_time(camera, exposure_s: float, line_time_s: float, moving: bool) -> bool:
+    """Whether the camera kernel must give each ray a time within the frame.
+
+    Camera motion and a rolling shutter always do; moving objects only when
+    the exposure has a length (motion blur), else they are posed once.
+
+    Parameters
+    ----------
+    camera : render.camera.model.CameraModel
+    exposure_s, line_time_s : float
+        Row exposure and rolling-shutter line time (seconds).
+    moving : bool
+        Whether any scene object has a velocity.
+    """
+    return bool(camera.has_motion or line_time_s > 0 or (moving and exposure_s > 0))
+
+
+def moving_objects(scene) -> tuple[int, ...]:
+    """Instance ids (1-based) of the objects of a scene description that have a velocity."""
+    if scene is None:  # a Mitsuba XML scene: nothing moves
+        return ()
+    return tuple(i for i, o in enumerate(scene.objects, start=1) if any(o.velocity_mps))
+
+
+@dataclass(frozen=True)
+class KernelSpec:
+    """The parts of a frame that are compiled into its kernel.
+
+    Attributes
+    ----------
+    width, height : int
+        Film size (pixels).
+    model : str
+        Camera model: the ray generator's branch.
+    variant : str
+        Mitsuba variant.
+    sampler : str
+        Sampler plugin.
+    max_depth : int
+        Path length of the integrator.
+    spectral_film : bool
+        The film integrates the sensor's spectral sensitivities (spectral
+        variant with a sensor); else an RGB film.
+    sensitivities : str or None
+        ``[sensor] sensitivities`` of a spectral film (``None``: the box bands).
+    distorted : bool
+        The ray generator inverts a lens distortion.
+    timed : bool
+        Rays carry a time within the frame (:func:`needs_time`).
+    moving : tuple of int
+        Instance ids of the objects with a velocity (rendered in time slices).
+    """
+
+    width: int
+    height: int
+    model: str
+    variant: str
+    sampler: str
+    max_depth: int
+    spectral_film: bool
+    sensitivities: str | None
+    distorted: bool
+    timed: bool
+    moving: tuple
+
+    @classmethod
+    def of(cls, loaded) -> "KernelSpec":
+        """The spec of one frame (a :class:`render.config.LoadedConfig`)."""
+        cfg, cam = loaded.cfg, loaded.camera
+        moving = moving_objects(loaded.scene)
+        spectral_film = cfg.render.variant == "llvm_ad_spectral" and cfg.sensor is not None
+        return cls(
+            width=cam.width, height=cam.height, model=cam.model, variant=cfg.render.variant,
+            sampler=cfg.render.sampler, max_depth=cfg.render.max_depth, spectral_film=spectral_film,
+            sensitivities=cfg.sensor.sensitivities if spectral_film else None,
+            distorted=cam.has_distortion,
+            timed=needs_time(cam, loaded.exposure_s, loaded.line_time_s, bool(moving)),
+            moving=moving,
+        )
+
+    def covering(self, other: "KernelSpec") -> "KernelSpec":
+        """One spec that renders frames of both: the switches of either turned on.
+
+        Raises
+        ------
+        ValueError
+            When a compiled value (size, model, variant, ...) differs.
+        """
+        fixed = [f for f in ("width", "height", "model", "variant", "sampler", "max_depth", "spectral_film", "sensitivities", "moving")
+                 if getattr(self, f) != getattr(other, f)]
+        if fixed:
+            raise ValueError(f"{fixed[0]} differs ({getattr(self, fixed[0])!r} vs {getattr(other, fixed[0])!r}): it is compiled into the kernel")
+        return replace(self, distorted=self.distorted or other.distorted, timed=self.timed or other.timed)
+
+    def admits(self, camera, exposure_s: float, line_time_s: float) -> str | None:
+        """Why this kernel cannot render ``camera`` with that shutter (``None`` if it can)."""
+        if (camera.width, camera.height) != (self.width, self.height):
+            return "the image size is part of the compiled kernel: load a new Engine to change it"
+        if camera.model != self.model:
+            return "the camera model is part of the compiled kernel: load a new Engine to change it"
+        if camera.has_distortion and not self.distorted or needs_time(camera, exposure_s, line_time_s, bool(self.moving)) and not self.timed:
+            return "distortion or motion was off when the scene was loaded: load a new Engine"
+        return None

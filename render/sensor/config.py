@@ -1,0 +1,97 @@
+"""The ``[sensor]`` keys and the checks that need more than one key.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated, Literal, Optional
+
+from pydantic import Field
+
+from ..errors import KeyedError
+from ..validation import FileName, NonNegFloat, PositiveFloat, Strict, typed_union
+
+class VignettingCfg(Strict):
+    natural: bool = True
+    #: optical vignetting: relative illumination 1 + a1 r^2 + a2 r^4 + ...,
+    #: r = distance from the principal point / half the image diagonal (px)
+    relative_illumination: list[float] = []
+
+
+class RollingShutterCfg(Strict):
+    line_time_us: NonNegFloat = 0.0
+
+
+class SensorCfg(Strict):
+    pixel_pitch_um: PositiveFloat = 3.45
+    exposure_s: typed_union({"number": PositiveFloat, "string": Literal["auto"]}, "a number > 0 or 'auto'") = 0.01
+    #: exposure "auto": this percentile of the electrons lands at this fraction of full well
+    auto_exposure_percentile: Annotated[float, Field(gt=0, le=100)] = 99.0
+    auto_exposure_fraction: Annotated[float, Field(gt=0, le=1)] = 0.8
+    quantum_efficiency: Annotated[float, Field(gt=0, le=1)] = 0.6
+    full_well_e: PositiveFloat = 10000.0
+    read_noise_e: NonNegFloat = 2.0
+    dark_current_e_per_s: NonNegFloat = 1.0
+    prnu: Annotated[float, Field(ge=0, lt=1)] = 0.01
+    dsnu_e: NonNegFloat = 0.5
+    system_gain_dn_per_e: PositiveFloat = 0.4
+    bit_depth: Annotated[int, Field(ge=1, le=16)] = 12
+    black_level_dn: Annotated[int, Field(ge=0)] = 64
+    cfa: Literal["RGGB", "BGGR", "GRBG", "GBRG", "none"] = "RGGB"
+    fpn_seed: Annotated[int, Field(ge=0)] = 0
+    #: spectral variant: colour-science camera name or a CSV file (nm, r, g, b)
+    sensitivities: Optional[FileName] = None
+    #: f-number of the camera equation for a pinhole or orthographic camera
+    #: (default render.sensor.photometry.DEFAULT_F_NUMBER); a thin lens uses camera.lens.f_number
+    f_number: Optional[PositiveFloat] = None
+    #: lens transmittance T of the camera equation
+    lens_transmittance: Annotated[float, Field(gt=0, le=1)] = 1.0
+    #: false: the expected image (no shot, dark-current or read noise, no PRNU/DSNU pattern)
+    noise: bool = True
+    vignetting: VignettingCfg = VignettingCfg()
+    rolling_shutter: RollingShutterCfg = RollingShutterCfg()
+
+
+def sensor_problems(s: Optional[SensorCfg], camera, variant: str, dng: bool, base: Path) -> list[str]:
+    """``key: message`` for every sensor setting that single keys cannot check.
+
+    Parameters
+    ----------
+    s : SensorCfg or None
+        The ``[sensor]`` table (``None``: only a DNG asks for one).
+    camera : render.camera.model.CameraModel
+    variant : str
+        ``render.variant``.
+    dng : bool
+        ``outputs.dng``.
+    base : pathlib.Path
+        Folder a sensitivities CSV is relative to (resolved in place).
+    """
+    from .channels import is_csv, load_sensitivities
+    from .photometry import polynomial_minimum
+
+    if s is None:
+        return ["outputs.dng: a DNG needs a [sensor] table (the raw mosaic comes from the sensor stage)"]
+    out = []
+    full_scale = (1 << s.bit_depth) - 1
+    if s.black_level_dn >= full_scale:
+        out.append(f"sensor.black_level_dn: must be below the ADC's full scale {full_scale} DN for {s.bit_depth} bits (got {s.black_level_dn})")
+    if dng and s.cfa == "none":
+        out.append("outputs.dng: a DNG needs a Bayer CFA (sensor.cfa is 'none'); the raw TIFF holds the monochrome mosaic")
+    if s.f_number is not None and camera.model == "thin_lens":
+        out.append("sensor.f_number: a thin lens's f-number is camera.lens.f_number; sensor.f_number is for pinhole and orthographic cameras")
+    if s.vignetting.relative_illumination:
+        low, r = polynomial_minimum(camera, s.vignetting.relative_illumination)
+        if not low > 0:
+            out.append(f"sensor.vignetting.relative_illumination: the polynomial falls to {low:.4g} at r = {r:.3g} inside the image: relative illumination must stay > 0")
+    if s.sensitivities is not None:
+        if variant != "llvm_ad_spectral":
+            out.append("sensor.sensitivities: only the llvm_ad_spectral variant uses spectral sensitivities")
+        else:
+            if is_csv(s.sensitivities) and not Path(s.sensitivities).is_absolute():
+                s.sensitivities = str((base / s.sensitivities).resolve())
+            try:
+                load_sensitivities(s.sensitivities)
+            except KeyedError as e:
+                out.append(f"{e.key}: {e.message}")
+    return out

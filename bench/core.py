@@ -115,11 +115,11 @@ def whole_process(tmp: Path, reps: int) -> dict:
 SENSOR_ONLY = r"""
 import json, statistics, sys, time
 sys.path.insert(0, sys.argv[1])
-from render.config import load_config
-from render.engine.renderer import Renderer
+from render.api import load_config
+from render.frame import open_engine
 import drjit as dr
 L = load_config(sys.argv[2])
-r = Renderer(L)
+r = open_engine(L)
 mi = r.mi
 from render.engine.scene_builder import build_dict
 d = build_dict(L.scene)

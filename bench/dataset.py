@@ -110,7 +110,7 @@ class Bare:
 def steady_state(tmp: Path, frames: int) -> dict:
     from render.dataset.folder import DatasetFolder
     from render.dataset.plan import plan_dataset
-    from render.dataset.worker import render_job
+    from render.dataset.worker import frame_job
 
     plan = plan_dataset(bench_config(tmp, frames + 1))
     out = tmp / "ours"
@@ -120,7 +120,7 @@ def steady_state(tmp: Path, frames: int) -> dict:
 
     def ours(index):
         t0 = time.perf_counter()
-        record = render_job(plan, index, out)
+        record = frame_job(plan, index, out)
         folder.append(record)
         return time.perf_counter() - t0
 

@@ -2,7 +2,7 @@
 
 The Cornell box (pinhole, 256x192, 16 spp, max_depth 4) with its front
 sphere moving sideways at 1 m/s and a still camera, rendered through the
-real renderer (config -> Renderer.render_beauty) as one frame of S = 16 time
+real renderer (config -> Engine.radiance) as one frame of S = 16 time
 slices and as one frame of a single slice (the same frame with the sphere
 frozen at its mean pose), interleaved, warm kernels, the fastest of
 ``--reps`` runs each (the machine is shared: the fastest run is the least
@@ -43,8 +43,8 @@ SHUTTERS = {"global shutter, 20 ms": (0.0, 0.02), "rolling shutter, 30 us/row, 2
 
 
 def make_renderer(tmp: Path, line_time_s: float, exposure_s: float):
-    from render.config import validate_dict
-    from render.engine.renderer import Renderer
+    from render.config import validate_frame
+    from tests.helpers import engine
 
     raw = {
         "scene": {"file": str(ROOT / "scenes/cornell_box.toml"),
@@ -52,7 +52,7 @@ def make_renderer(tmp: Path, line_time_s: float, exposure_s: float):
         "camera": {"width": W, "height": H, "fov_deg": 39.3, "position": [0.0, 1.0, 3.9], "look_at": [0.0, 1.0, 0.0]},
         "render": {"spp": SPP, "max_depth": 4, "time_slices": SLICES},
     }
-    return Renderer(validate_dict(tmp / "bench.toml", raw), exposure_s, line_time_s)
+    return engine(validate_frame(tmp / "bench.toml", raw), exposure_s, line_time_s)
 
 
 def frame_time(r, slices: int) -> float:
@@ -60,7 +60,7 @@ def frame_time(r, slices: int) -> float:
     r.set_camera(r.camera, r.exposure_s, r.line_time_s)
     counts = r.pass_counts(SPP)
     t0 = time.perf_counter()
-    r.render_beauty(counts, list(range(len(counts))))
+    r.radiance(counts, list(range(len(counts))))
     return time.perf_counter() - t0
 
 

@@ -62,17 +62,17 @@ def time_stage(radiance, cam, sensor, isp, repeats):
 
 def render_seconds_per_pixel() -> float:
     """Seconds per pixel of the Cornell box at 64 spp (160x120, kernel compiled before timing)."""
-    from render.config import load_config
-    from render.frame import FrameRenderer
+    from render.api import load_config
+    from render.frame import open_engine
 
     root = Path(__file__).resolve().parents[1]
     loaded = load_config(root / "configs" / "cornell_box.toml", {"camera.width": 160, "camera.height": 120, "render.spp": 64})
-    fr = FrameRenderer(loaded)
-    counts = fr.renderer.pass_counts(64)
+    engine = open_engine(loaded)
+    counts = engine.pass_counts(64)
     seeds = FrameSeeds(0).mitsuba(len(counts))
-    fr.renderer.render_beauty(counts, seeds)  # compile
+    engine.radiance(counts, seeds)  # compile
     t0 = time.perf_counter()
-    fr.renderer.render_beauty(counts, seeds)
+    engine.radiance(counts, seeds)
     return (time.perf_counter() - t0) / (160 * 120)
 
 

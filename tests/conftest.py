@@ -1,19 +1,10 @@
-"""Shared test helpers: write small scenes and configs into a temporary folder."""
+"""Shared fixtures (helpers that tests import are in tests/helpers.py)."""
 
 from __future__ import annotations
 
-import textwrap
-from pathlib import Path
-
 import pytest
 
-ROOT = Path(__file__).resolve().parents[1]
-
-
-def write(path: Path, text: str) -> Path:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(textwrap.dedent(text))
-    return path
+from tests.helpers import write
 
 
 @pytest.fixture

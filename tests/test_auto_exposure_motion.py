@@ -29,7 +29,7 @@ noise = false
 
 
 def _run(tmp_path, name, motion):
-    from tests.conftest import ROOT
+    from tests.helpers import ROOT
 
     cfg = tmp_path / f"{name}.toml"
     cfg.write_text(CONFIG.format(scene=ROOT / "scenes/cornell_box.toml", motion=motion))
@@ -52,15 +52,15 @@ def test_auto_exposure_is_chosen_before_a_moving_render(tmp_path):
 
 
 def test_auto_exposure_sets_the_ray_time_span(tmp_path):
-    from render.config import load_config
-    from render.frame import FrameRenderer
-    from tests.conftest import ROOT
+    from render.api import load_config
+    from render.frame import FramePipeline
+    from tests.helpers import ROOT
 
     cfg = tmp_path / "c.toml"
     cfg.write_text(CONFIG.format(scene=ROOT / "scenes/cornell_box.toml", motion="[camera.motion]\nlinear_velocity_mps = [0.5, 0.0, 0.0]"))
     loaded = load_config(cfg)
-    fr = FrameRenderer(loaded)
-    result = fr.render(loaded, tmp_path / "out", "f")
-    chosen = result["metadata"]["sensor"]["exposure_s"]
+    fr = FramePipeline(loaded)
+    frame = fr.frame(loaded)
+    chosen = frame.metadata["sensor"]["exposure_s"]
     # the camera kernel's exposure (an opaque value) is the chosen one, not 0
-    assert np.isclose(float(fr.renderer.sensor.exposure[0]), chosen, rtol=1e-6) and chosen > 0
+    assert np.isclose(float(fr.engine.sensor.exposure[0]), chosen, rtol=1e-6) and chosen > 0

@@ -44,11 +44,11 @@ import cv2
 import numpy as np
 import pytest
 
-from render.config import validate_dict
-from render.engine.renderer import Renderer
+from render.config import validate_frame
+from tests.helpers import engine
 from render.engine.setup import start
 
-from .conftest import ROOT
+from tests.helpers import ROOT
 
 WIDTH, HEIGHT = 64, 48
 SPP = 121
@@ -81,7 +81,7 @@ def load(root, camera):
     raw = {"scene": {"file": str(root / CORNELL)},
            "camera": {"width": WIDTH, "height": HEIGHT, "R": R.tolist(), "t": t.tolist(), **camera},
            "render": {"spp": SPP, "max_depth": MAX_DEPTH, "sampler": SAMPLER}}
-    return validate_dict(root / "equivalence.toml", raw)
+    return validate_frame(root / "equivalence.toml", raw)
 
 
 def builtin_scene(loaded, sensor):
@@ -105,7 +105,7 @@ def builtin_scene(loaded, sensor):
 def ours(renderer, cam=None):
     if cam is not None:
         renderer.set_camera(cam)
-    return lambda seed: renderer.render_beauty([SPP], [seed]).astype(np.float64)
+    return lambda seed: renderer.radiance([SPP], [seed]).astype(np.float64)
 
 
 def fov_deg(fx):
@@ -142,7 +142,7 @@ def pinhole():
     root = ROOT
     fx = 60.0
     loaded = load(root, {"model": "pinhole", "fx": fx})
-    renderer = Renderer(loaded)
+    renderer = engine(loaded)
     render_builtin = builtin_scene(loaded, {"type": "perspective", "fov": fov_deg(fx), "fov_axis": "x"})
     ref = [render_builtin(s) for s in REF_SEEDS]
     return loaded, renderer, ref
@@ -156,7 +156,7 @@ def thin_lens():
     # the focused lens's magnification, textbook: s_i = f s_o / (s_o - f), fx = s_i / pitch
     fx = F_M * FOCUS_M / (FOCUS_M - F_M) / (SENSOR_WIDTH_MM * 1e-3 / WIDTH)
     assert loaded.camera.K[0, 0] == pytest.approx(fx, rel=1e-12)
-    renderer = Renderer(loaded)
+    renderer = engine(loaded)
     render_builtin = builtin_scene(loaded, {"type": "thinlens", "fov": fov_deg(fx), "fov_axis": "x",
                                             "aperture_radius": F_M / F_NUMBER / 2.0, "focus_distance": FOCUS_M})
     ref = [render_builtin(s) for s in REF_SEEDS]

@@ -24,11 +24,11 @@ import cv2
 import numpy as np
 import pytest
 
-from render.config import validate_dict
-from render.engine.renderer import Renderer
+from render.config import validate_frame
+from tests.helpers import engine
 from render.seeds import FrameSeeds
 
-from .conftest import ROOT
+from tests.helpers import ROOT
 
 WIDTH, HEIGHT = 640, 480
 INTRINSICS = {"fx": 620.0, "fy": 600.0, "cx": 331.5, "cy": 228.0}
@@ -64,7 +64,7 @@ def load(pose, tmp_path):
            "camera": {"width": WIDTH, "height": HEIGHT, **INTRINSICS, "distortion": dict(DISTORTION), **camera_keys(*pose)},
            # max_depth 2: the board lit directly by the constant environment
            "render": {"spp": SPP, "max_depth": 2}}
-    return validate_dict(tmp_path / "calibration.toml", copy.deepcopy(raw))
+    return validate_frame(tmp_path / "calibration.toml", copy.deepcopy(raw))
 
 
 @pytest.fixture(scope="module")
@@ -80,13 +80,13 @@ def views(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("calibration")
     first = load(POSES[0], tmp)
     board = first.scene.object("board")
-    renderer = Renderer(first)
+    renderer = engine(first)
     found = []
     for i, pose in enumerate(POSES):
         cam = load(pose, tmp).camera
         renderer.set_camera(cam)
         counts = renderer.pass_counts(SPP)
-        grey = renderer.render_beauty(counts, FrameSeeds(0, i).mitsuba(len(counts))).mean(axis=2)
+        grey = renderer.radiance(counts, FrameSeeds(0, i).mitsuba(len(counts))).mean(axis=2)
         # the background is radiance 1, the board's white squares 0.85
         grey8 = np.clip(grey * 240.0, 0, 255).astype(np.uint8)
         ok, corners = cv2.findChessboardCorners(grey8, tuple(board.inner_corners),

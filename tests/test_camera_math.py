@@ -15,7 +15,7 @@ import pytest
 
 from render.camera import thin_lens
 from render.camera.distortion import distort, inverse_error_px, undistort
-from render.camera.extrinsics import camera_centre, check_rotation, look_at, rotation_about
+from render.camera.extrinsics import camera_centre, check_rotation, look_at
 from render.camera.projection import pixel_rays, project_points
 from render.errors import KeyedError
 
@@ -199,7 +199,6 @@ def test_look_at_rejects_degenerate_input():
 def test_check_rotation():
     R, _ = cv2.Rodrigues(np.array([0.3, -1.1, 0.7]))
     check_rotation(R)
-    assert np.allclose(rotation_about([0.3, -1.1, 0.7]), R, atol=1e-12)
     with pytest.raises(KeyedError, match="orthonormal"):
         check_rotation(R * 1.01)
     with pytest.raises(KeyedError, match="reflection"):
@@ -250,18 +249,18 @@ def test_thin_lens_intrinsics_from_focal_length_use_the_image_distance(tmp_path)
     """A focused 50 mm lens on a 36 mm wide, 720 px sensor (pitch 50 um) at
     s_o = 2 m: s_i = 50 * 2000 / 1950 = 51.28205 mm, so fx = s_i / p =
     1025.641 px (not f / p = 1000 px); a pinhole with the same keys has 1000."""
-    from render.config import validate_dict
+    from render.config import validate_frame
 
-    from .conftest import ROOT
+    from tests.helpers import ROOT
 
     raw = {"scene": {"file": str(ROOT / "scenes" / "checkerboard.toml")},
            "camera": {"model": "thin_lens", "width": 720, "height": 480, "sensor_width_mm": 36.0,
                       "position": [0.0, 0.0, 2.0], "look_at": [0.0, 0.0, 0.0],
                       "lens": {"focal_length_mm": 50.0, "f_number": 4.0, "focus_distance_m": 2.0}}}
-    cam = validate_dict(tmp_path / "c.toml", raw).camera
+    cam = validate_frame(tmp_path / "c.toml", raw).camera
     # 7 significant digits written above
     assert cam.fx == pytest.approx(1025.641, rel=1e-6) and cam.fy == pytest.approx(1025.641, rel=1e-6)
     assert cam.K[0, 2] == 359.5 and cam.K[1, 2] == 239.5  # (W - 1) / 2, (H - 1) / 2
     raw["camera"].update(model="pinhole", focal_length_mm=50.0)
     del raw["camera"]["lens"]
-    assert validate_dict(tmp_path / "c.toml", raw).camera.fx == pytest.approx(1000.0, rel=1e-12)
+    assert validate_frame(tmp_path / "c.toml", raw).camera.fx == pytest.approx(1000.0, rel=1e-12)

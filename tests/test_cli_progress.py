@@ -3,8 +3,8 @@
 import json
 
 from render.cli import main
-from render.engine import renderer
-from tests.conftest import ROOT
+from render.engine import core as renderer
+from tests.helpers import ROOT
 
 CONFIG = f"""
 name = "progress"

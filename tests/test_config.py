@@ -19,7 +19,7 @@ import pytest
 
 from render.camera.report import optics
 from render.cli import main
-from render.config import load_config
+from render.api import load_config
 
 ROOT = Path(__file__).resolve().parents[1]
 SHIPPED = sorted((ROOT / "configs").glob("*.toml"))

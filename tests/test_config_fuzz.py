@@ -28,7 +28,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from pydantic import BaseModel
 
-from render.config import Config, load_config
+from render.api import load_config
+from render.config import Config
 from render.errors import InputError
 from render.scene.description import Scene
 

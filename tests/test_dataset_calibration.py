@@ -24,9 +24,9 @@ import numpy as np
 import pytest
 
 from render.dataset.run import run_dataset
-from render.io.exr import read_exr
+from tests.helpers import read_exr
 
-from .conftest import ROOT
+from tests.helpers import ROOT
 
 CONFIG = ROOT / "configs" / "dataset_calibration.toml"
 

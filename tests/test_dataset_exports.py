@@ -36,9 +36,9 @@ import pycolmap
 import pytest
 
 from render.dataset.run import run_dataset
-from render.io.exr import read_exr
+from tests.helpers import read_exr
 
-from .conftest import write
+from tests.helpers import write
 
 WIDTH, HEIGHT = 128, 96
 FRAMES = 5

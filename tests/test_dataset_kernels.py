@@ -23,11 +23,9 @@ import numpy as np
 import pytest
 
 from render.dataset.plan import plan_dataset
-from render.dataset.worker import render_job
-from render.engine.renderer import Renderer
-from render.frame import FrameRenderer
+from render.dataset.worker import frame_job
+from tests.helpers import ROOT, engine, write
 
-from .conftest import ROOT, write
 
 FRAMES = 5
 
@@ -78,13 +76,13 @@ def jit_kernels():
 
 def test_steady_state_frames_never_recompile(plan):
     plan, out = plan
-    assert plan.distorted and set(plan.varying_objects) == {1, 6, 7, 8}  # floor, light, tall box, front sphere
+    assert plan.kernel.distorted and set(plan.varying_objects) == {1, 6, 7, 8}  # floor, light, tall box, front sphere
     dr.set_flag(dr.JitFlag.KernelHistory, True)
     try:
-        render_job(plan, 0, out)
+        frame_job(plan, 0, out)
         jit_kernels()  # reading the history clears it
         for index in range(1, FRAMES):
-            render_job(plan, index, out)
+            frame_job(plan, index, out)
             kernels = jit_kernels()
             assert len(kernels) >= 3  # beauty, ground truth, ... were launched and recorded
             fresh = [k for k in kernels if not k["cache_hit"] or k["cache_disk"]]
@@ -92,8 +90,7 @@ def test_steady_state_frames_never_recompile(plan):
         # negative control: another image size is another kernel, and the history says so
         _, loaded = plan.frame(0)
         loaded.cfg.camera.width = loaded.camera.width = 65
-        fr = FrameRenderer(loaded, distorted=True)
-        fr.renderer.render_beauty([4], [0])
+        engine(loaded, distorted=True).radiance([4], [0])
         assert any(not k["cache_hit"] or k["cache_disk"] for k in jit_kernels())
     finally:
         dr.set_flag(dr.JitFlag.KernelHistory, False)
@@ -105,10 +102,10 @@ def test_reposed_objects_match_a_fresh_load(plan):
 
     masks = []
     for index in (3, 1, 4):  # out of order: each frame re-poses a scene last posed for another frame
-        render_job(plan, index, out)
-        gt = worker._state.frame_renderer.renderer.ground_truth()
+        frame_job(plan, index, out)
+        gt = worker._state.pipeline.engine.ground_truth()
         _, loaded = plan.frame(index)
-        fresh = Renderer(loaded, distorted=True)
+        fresh = engine(loaded, distorted=True)
         ref = fresh.ground_truth()
         same = gt["id"] == ref["id"]
         # a differing id needs a pixel centre within float32 rounding of an object's edge

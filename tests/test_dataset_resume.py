@@ -27,7 +27,7 @@ from render.cli import main
 from render.dataset import runners
 from render.dataset.run import run_dataset
 
-from .conftest import ROOT, write
+from tests.helpers import ROOT, write
 
 FRAMES = 6
 TMP_MARK = ".tmp-"
@@ -217,7 +217,7 @@ def test_dask_cluster_gives_the_same_bytes(config, reference):
 
 def test_failed_frame_is_retried_then_reported(config, reference, monkeypatch, capsys):
     out = config.parent / "flaky"
-    real = runners.render_job
+    real = runners.frame_job
     calls = collections.Counter()
 
     def flaky(plan, index, *args):
@@ -226,13 +226,13 @@ def test_failed_frame_is_retried_then_reported(config, reference, monkeypatch, c
             raise RuntimeError(f"disk on fire in frame {index}")
         return real(plan, index, *args)
 
-    monkeypatch.setattr(runners, "render_job", flaky)
+    monkeypatch.setattr(runners, "frame_job", flaky)
     assert main(["dataset", str(config), "--out", str(out), "--quiet"]) == 1
     err = capsys.readouterr().err.strip().splitlines()
     assert err == ["render: frame 000002 (dataset frame 2) failed 3 times: RuntimeError: disk on fire in frame 2"]
     assert calls[2] == runners.RETRIES + 1 and calls[4] == 2  # frame 4 succeeded on its retry
     assert [r["frame_index"] for r in manifest_without_seconds(out / "manifest.jsonl")] == [0, 1, 3, 4, 5]
-    monkeypatch.setattr(runners, "render_job", real)
+    monkeypatch.setattr(runners, "frame_job", real)
     summary = run_dataset(config, out, quiet=True)
     assert summary.rendered == 1 and summary.failure_lines() == []
     assert_same_dataset(out, reference)

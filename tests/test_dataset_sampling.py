@@ -22,7 +22,7 @@ from render.dataset.plan import plan_dataset
 from render.dataset.spec import DatasetCfg
 from render.errors import ConfigError
 
-from .conftest import ROOT
+from tests.helpers import ROOT
 
 N = 600
 #: significance of the goodness-of-fit tests

@@ -19,12 +19,12 @@ import pytest
 from PIL import Image
 
 from render.cli import main
-from render.config import load_config
+from render.api import load_config
 from render.dof import run_dof
 from render.dof.measure import blur_diameter_px
 from render.dof.plan import plan_sweep
 
-from .conftest import ROOT
+from tests.helpers import ROOT
 
 SCENE = ROOT / "scenes" / "dof_row.toml"
 
@@ -188,7 +188,7 @@ def sweep(tmp_path_factory):
 
     with dr.scoped_set_flag(dr.JitFlag.KernelHistory, True):
         dr.kernel_history_clear()
-        result = run_dof(cfg, root / "out", progress)
+        result = run_dof(load_config(cfg), root / "out", progress)
     return result, kernels, root / "out"
 
 

@@ -18,7 +18,7 @@ import scipy.constants as const
 import tifffile
 
 from render.camera.model import CameraModel
-from render.config import SensorCfg, VignettingCfg
+from render.sensor.config import SensorCfg, VignettingCfg
 from render.seeds import FrameSeeds
 from render.sensor.model import simulate
 

@@ -33,8 +33,8 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from render.config import validate_dict
-from render.engine.renderer import Renderer
+from render.config import validate_frame
+from tests.helpers import engine
 
 WIDTH, HEIGHT = 160, 120
 K = np.array([[300.0, 2.5, 83.7], [0.0, 285.0, 55.2], [0.0, 0.0, 1.0]])
@@ -101,7 +101,7 @@ def load(folder, objects, model="pinhole", name="scene"):
     scene = folder / f"{name}.toml"
     scene.write_text(scene_toml(objects))
     raw = {"scene": {"file": str(scene)}, "camera": camera_cfg(model), "render": {"spp": 1}}
-    return validate_dict(folder / "gt.toml", raw)
+    return validate_frame(folder / "gt.toml", raw)
 
 
 # ----------------------------------------------------------------- reference
@@ -175,7 +175,7 @@ def folder(tmp_path_factory):
 @pytest.fixture(scope="module")
 def pinhole(folder):
     loaded = load(folder, OBJECTS)
-    return Renderer(loaded).ground_truth()
+    return engine(loaded).ground_truth()
 
 
 def check(gt, ref):
@@ -228,11 +228,11 @@ def test_thin_lens_ground_truth_uses_the_chief_ray(folder):
     f, s_o, pitch = 0.012, 3.0, 6e-3 / WIDTH
     fx = f * s_o / (s_o - f) / pitch  # textbook s_i / pitch
     Kt = np.array([[fx, 0.0, (WIDTH - 1) / 2], [0.0, fx, (HEIGHT - 1) / 2], [0.0, 0.0, 1.0]])
-    check(Renderer(loaded).ground_truth(), pinhole_reference(OBJECTS, Kt))
+    check(engine(loaded).ground_truth(), pinhole_reference(OBJECTS, Kt))
 
 
 def test_ids_are_stable_across_loads(folder, pinhole):
-    again = Renderer(load(folder, OBJECTS, name="again")).ground_truth()
+    again = engine(load(folder, OBJECTS, name="again")).ground_truth()
     np.testing.assert_array_equal(again["id"], pinhole["id"])
     np.testing.assert_array_equal(again["Z"], pinhole["Z"])
 
@@ -241,7 +241,7 @@ def test_ids_follow_the_scene_file_order(folder, pinhole):
     """The same objects listed in another order: each keeps its place, its id becomes its new index."""
     order = [2, 0, 3, 1]
     permuted = [OBJECTS[i] for i in order]
-    gt = Renderer(load(folder, permuted, name="permuted")).ground_truth()
+    gt = engine(load(folder, permuted, name="permuted")).ground_truth()
     ref = pinhole_reference(permuted, K)
     m = ref["comparable"]
     np.testing.assert_array_equal(gt["id"][m], ref["id"][m])
@@ -265,7 +265,7 @@ def test_orthographic_ground_truth_matches_affine_model(folder):
            "camera": {"model": "orthographic", "width": WIDTH, "height": HEIGHT, "metres_per_pixel": METRES_PER_PIXEL,
                       "cx": ORTHO_CX, "cy": ORTHO_CY, "R": R_CAM.tolist(), "t": T_CAM.tolist()},
            "render": {"spp": 1}}
-    gt = Renderer(validate_dict(folder / "ortho_cfg.toml", raw)).ground_truth()
+    gt = engine(validate_frame(folder / "ortho_cfg.toml", raw)).ground_truth()
     v, u = np.mgrid[0:HEIGHT, 0:WIDTH].astype(float)
     origin = np.stack([(u - ORTHO_CX) * METRES_PER_PIXEL, (v - ORTHO_CY) * METRES_PER_PIXEL, np.zeros_like(u)], axis=-1)
     direction = np.broadcast_to([0.0, 0.0, 1.0], origin.shape)

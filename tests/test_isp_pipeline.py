@@ -7,7 +7,7 @@ import colour_demosaicing as cd
 import numpy as np
 import pytest
 
-from render.config import IspCfg
+from render.isp.config import IspCfg
 from render.isp.colour import correction_matrix, xyz_to_camera
 from render.isp.demosaic import METHODS, demosaic
 from render.isp.pipeline import develop

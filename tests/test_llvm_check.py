@@ -7,7 +7,7 @@ import sys
 import pytest
 
 from render.errors import EngineError
-from tests.conftest import ROOT
+from tests.helpers import ROOT
 
 
 def test_missing_llvm_is_refused_cleanly(tmp_path):

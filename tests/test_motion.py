@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 from render import cli
-from render.sensor.rolling_shutter import SLICE_MOTION_PX
+from render.engine.slices import SLICE_MOTION_PX
 from tests.conftest import write
 from tests.test_rolling_shutter import (CX, DEPTH_M, FX, HEIGHT, LINE_TIME_S, SPEED_MPS, SPP, half_plane_scene, render,
                                         renderer)
@@ -47,7 +47,7 @@ def test_time_slices_reuse_the_compiled_kernel(tmp_path):
     r.time_slices = 8
     r.set_camera(r.camera, EXPOSURE_S, LINE_TIME_S)
     many = jit_launches(lambda: render(r))
-    assert r.slices.count == 8
+    assert r.slice_plan.count == 8
 
     def megakernel(launches):
         return [k for k in launches if k["operation_count"] == max(x["operation_count"] for x in launches)]
@@ -72,20 +72,20 @@ def test_auto_slice_count_follows_the_image_speed(tmp_path):
     duration = (HEIGHT - 1) * LINE_TIME_S + EXPOSURE_S
     motion_px = FX * SPEED_MPS * duration / DEPTH_M  # image speed fx v / d times the frame's length
     r = moving_edge(tmp_path, render_extra={"max_time_slices": 1000})
-    assert r.slices.count == math.ceil(motion_px / SLICE_MOTION_PX)
+    assert r.slice_plan.count == math.ceil(motion_px / SLICE_MOTION_PX)
     # float tolerance: the speed is sampled from projected points
-    assert r.slices.motion_px <= SLICE_MOTION_PX * (1 + 1e-9)
+    assert r.slice_plan.motion_px <= SLICE_MOTION_PX * (1 + 1e-9)
     capped = moving_edge(tmp_path, render_extra={"max_time_slices": 10})
-    assert capped.slices.count == 10
-    assert capped.slices.motion_px == pytest.approx(motion_px / 10, rel=1e-9)
+    assert capped.slice_plan.count == 10
+    assert capped.slice_plan.motion_px == pytest.approx(motion_px / 10, rel=1e-9)
     fixed = moving_edge(tmp_path, render_extra={"time_slices": 5})
-    assert fixed.slices.count == 5
+    assert fixed.slice_plan.count == 5
 
 
 def test_still_scene_renders_one_slice(tmp_path):
     r = renderer(tmp_path, half_plane_scene(EDGE_X), line_time_s=LINE_TIME_S, exposure_s=EXPOSURE_S,
                  camera_velocity=(SPEED_MPS, 0.0, 0.0), render_extra={"time_slices": 9})
-    assert r.slices.count == 1 and r.slice_metadata() == {}
+    assert r.slice_plan.count == 1 and r.slice_metadata() == {}
 
 
 def test_slices_of_every_row_sum_to_its_exposure(tmp_path):
@@ -93,7 +93,7 @@ def test_slices_of_every_row_sum_to_its_exposure(tmp_path):
     for exposure in (0.0, EXPOSURE_S, 0.03):
         r = renderer(tmp_path, half_plane_scene(EDGE_X, "rectangle", (SPEED_MPS, 0.0, 0.0)),
                      line_time_s=LINE_TIME_S, exposure_s=exposure, render_extra={"time_slices": 7})
-        np.testing.assert_allclose(r.slices.weights.sum(axis=0), 1.0, atol=1e-12)
+        np.testing.assert_allclose(r.slice_plan.weights.sum(axis=0), 1.0, atol=1e-12)
 
 
 @pytest.mark.parametrize("mover", ["camera", "object"])
@@ -113,7 +113,7 @@ def test_ground_truth_labels_each_row_at_mid_exposure(tmp_path, mover):
     t = np.arange(HEIGHT) * LINE_TIME_S + EXPOSURE_S / 2
     relative = SPEED_MPS if mover == "object" else -SPEED_MPS
     edge = CX + FX * (EDGE_X + relative * t) / DEPTH_M
-    tol = 1e-3 if mover == "camera" else r.slices.motion_px / 2 + 1e-3
+    tol = 1e-3 if mover == "camera" else r.slice_plan.motion_px / 2 + 1e-3
     on = gt["id"] > 0
     on_rows, on_cols = on.nonzero()
     assert np.all(on_cols >= edge[on_rows] - tol)

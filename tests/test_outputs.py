@@ -29,7 +29,7 @@ import OpenEXR
 import pytest
 from PIL import Image
 
-from .conftest import ROOT
+from tests.helpers import ROOT
 
 FX, FY, CX, CY = 62.0, 60.5, 33.2, 22.7
 DIST = [-0.05, 0.01, 0.001, -0.0005, 0.0]

@@ -37,8 +37,8 @@ import cv2
 import numpy as np
 import pytest
 
-from render.config import validate_dict
-from render.engine.renderer import Renderer
+from render.config import validate_frame
+from tests.helpers import engine
 from render.seeds import FrameSeeds
 
 WIDTH, HEIGHT = 320, 240
@@ -92,13 +92,13 @@ def load(scene_file, **camera):
            "camera": {"width": WIDTH, "height": HEIGHT, **INTRINSICS, **copy.deepcopy(camera)},
            # max_depth 1: only the emitters seen directly, nothing else in the scene
            "render": {"spp": SPP, "max_depth": 1}}
-    return validate_dict(scene_file.parent / "projection.toml", raw)
+    return validate_frame(scene_file.parent / "projection.toml", raw)
 
 
 def render(renderer, cam):
     renderer.set_camera(cam)
     counts = renderer.pass_counts(SPP)
-    image = renderer.render_beauty(counts, FrameSeeds(0).mitsuba(len(counts)))
+    image = renderer.radiance(counts, FrameSeeds(0).mitsuba(len(counts)))
     return image.mean(axis=2), renderer.ground_truth()
 
 
@@ -173,20 +173,20 @@ def check_view(renderer, cam, skew_aware=False):
 def test_centroids_match_opencv_pinhole(scene_file):
     """fx != fy, off-centre (cx, cy), pose as R, t and as position / look_at."""
     cams = [load(scene_file, **rt_pose()).camera, load(scene_file, **LOOK_AT_POSE).camera]
-    renderer = Renderer(load(scene_file, **rt_pose()))
+    renderer = engine(load(scene_file, **rt_pose()))
     for cam in cams:
         check_view(renderer, cam)
 
 
 def test_centroids_match_with_skew(scene_file):
     cam = load(scene_file, skew=6.0, **LOOK_AT_POSE).camera
-    renderer = Renderer(load(scene_file, skew=6.0, **LOOK_AT_POSE))
+    renderer = engine(load(scene_file, skew=6.0, **LOOK_AT_POSE))
     check_view(renderer, cam, skew_aware=True)
 
 
 def test_centroids_match_opencv_with_distortion(scene_file):
     """Brown-Conrady (k1, k2, p1, p2, k3 all nonzero), both poses."""
-    renderer = Renderer(load(scene_file, distortion=DISTORTION, **rt_pose()))
+    renderer = engine(load(scene_file, distortion=DISTORTION, **rt_pose()))
     for pose in (rt_pose(), LOOK_AT_POSE):
         cam = load(scene_file, distortion=DISTORTION, **pose).camera
         # the distortion must move the spheres, or this would repeat the pinhole test

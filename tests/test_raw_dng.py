@@ -11,7 +11,8 @@ import tifffile
 
 from render.camera.model import CameraModel
 from render.cli import main
-from render.config import IspCfg, SensorCfg
+from render.isp.config import IspCfg
+from render.sensor.config import SensorCfg
 from render.io.dng import write_dng
 from render.io.images import write_tiff
 from render.isp.pipeline import develop
@@ -19,7 +20,7 @@ from render.seeds import FrameSeeds
 from render.sensor.channels import rgb_channels
 from render.sensor.model import simulate
 
-from .conftest import ROOT
+from tests.helpers import ROOT
 
 
 def pattern_from_rawpy(raw) -> str:

@@ -31,8 +31,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from render.config import validate_dict
-from render.engine.renderer import Renderer
+from render.config import validate_frame
+from render.engine.core import Engine
+from tests.helpers import engine
 from tests.conftest import write
 
 WIDTH, HEIGHT = 64, 48
@@ -73,8 +74,8 @@ def half_plane_scene(edge_x_m: float, shape: str = "rectangle", velocity=(0.0, 0
 
 
 def renderer(tmp_path, scene: str, *, line_time_s: float, exposure_s: float, camera_velocity=(0.0, 0.0, 0.0),
-             camera_dps=(0.0, 0.0, 0.0), render_extra=None) -> Renderer:
-    """A Renderer for a camera at the origin looking down -z (camera x = world x, y = -world y)."""
+             camera_dps=(0.0, 0.0, 0.0), render_extra=None) -> Engine:
+    """An Engine for a camera at the origin looking down -z (camera x = world x, y = -world y)."""
     write(tmp_path / "scene.toml", scene)
     raw = {
         "scene": {"file": "scene.toml"},
@@ -83,14 +84,14 @@ def renderer(tmp_path, scene: str, *, line_time_s: float, exposure_s: float, cam
                    "motion": {"linear_velocity_mps": list(camera_velocity), "angular_velocity_dps": list(camera_dps)}},
         "render": {"spp": SPP, "max_depth": 1, **(render_extra or {})},
     }
-    loaded = validate_dict(tmp_path / "frame.toml", raw)
-    return Renderer(loaded, exposure_s, line_time_s)
+    loaded = validate_frame(tmp_path / "frame.toml", raw)
+    return engine(loaded, exposure_s, line_time_s)
 
 
-def render(r: Renderer, seed: int = 7, spp: int = SPP) -> np.ndarray:
+def render(r: Engine, seed: int = 7, spp: int = SPP) -> np.ndarray:
     """Red channel of the beauty render, (H, W)."""
     counts = r.pass_counts(spp)
-    return r.render_beauty(counts, [seed + i for i in range(len(counts))])[..., 0].astype(np.float64)
+    return r.radiance(counts, [seed + i for i in range(len(counts))])[..., 0].astype(np.float64)
 
 
 def edge_positions(img: np.ndarray) -> np.ndarray:
@@ -153,11 +154,11 @@ def test_moving_object_shears_by_fx_v_lt_over_d(tmp_path, shape):
     e = edge_positions(img)
     slope, intercept, se = fit_line(e)
     expected = FX * SPEED_MPS * LINE_TIME_S / DEPTH_M
-    print(f"{shape}: {r.slices.count} slices, {r.slices.motion_px:.3f} px each; slope {slope:.5f} px/row (expected {expected:.5f}, se {se:.1e})")
-    assert r.slices.count > 1
+    print(f"{shape}: {r.slice_plan.count} slices, {r.slice_plan.motion_px:.3f} px each; slope {slope:.5f} px/row (expected {expected:.5f}, se {se:.1e})")
+    assert r.slice_plan.count > 1
     assert abs(slope - expected) <= SHEAR_RTOL * abs(expected)
     # every row within the pose error (half a slice's motion) plus 0.1 px of noise
-    tol = r.slices.motion_px / 2 + 0.1
+    tol = r.slice_plan.motion_px / 2 + 0.1
     np.testing.assert_allclose(e, predicted_edge(edge_x, SPEED_MPS, LINE_TIME_S, exposure), atol=tol)
     # the slices of each row sum to its whole exposure: pixels inside the emitter stay 1
     # (float32 accumulation over the slices: ~1e-6)
@@ -213,7 +214,7 @@ def test_motion_blur_width_is_fx_v_exposure_over_d(tmp_path, mover):
     img = render(r, spp=64)
     b = blur_width_px(img)
     expected = FX * speed * exposure / DEPTH_M
-    print(f"{mover}: blur {b:.4f} px (expected {expected:.4f}); slices {r.slices.count}")
+    print(f"{mover}: blur {b:.4f} px (expected {expected:.4f}); slices {r.slice_plan.count}")
     assert abs(b - expected) <= 0.03 * expected
     # and the blurred edge sits at the mean position over the exposure
     np.testing.assert_allclose(edge_positions(img).mean(), predicted_edge(edge_x, speed, 0.0, exposure)[0], atol=0.05)

@@ -39,8 +39,8 @@ import pytest
 from PIL import Image
 from scipy.spatial.transform import Rotation
 
-from render.config import validate_dict
-from render.engine.renderer import Renderer
+from render.config import validate_frame
+from tests.helpers import engine
 from render.io.exr import write_exr
 from render.seeds import FrameSeeds
 
@@ -73,12 +73,12 @@ def renderer(folder, name, scene_text, camera, spp=1, max_depth=2):
     scene = folder / f"{name}.toml"
     scene.write_text(scene_text)
     raw = {"scene": {"file": str(scene)}, "camera": camera, "render": {"spp": spp, "max_depth": max_depth}}
-    return Renderer(validate_dict(folder / f"{name}_cfg.toml", raw))
+    return engine(validate_frame(folder / f"{name}_cfg.toml", raw))
 
 
 def beauty(r, spp):
     counts = r.pass_counts(spp)
-    return r.render_beauty(counts, FrameSeeds(7).mitsuba(len(counts))).astype(np.float64)
+    return r.radiance(counts, FrameSeeds(7).mitsuba(len(counts))).astype(np.float64)
 
 
 def vec(v):

@@ -10,7 +10,7 @@ import pytest
 import scipy.constants as const
 
 from render.camera.model import CameraModel
-from render.config import SensorCfg
+from render.sensor.config import SensorCfg
 from render.seeds import FrameSeeds
 from render.sensor import cfa
 from render.sensor.model import simulate
@@ -29,9 +29,11 @@ def test_mosaic_equals_colour_demosaicing(pattern, shape):
 
 
 @pytest.mark.parametrize("pattern", PATTERNS)
-def test_channel_map_matches_masks(pattern):
+def test_offsets_match_masks(pattern):
     masks = colour_demosaicing.masks_CFA_Bayer((5, 6), pattern)
-    ours = cfa.channel_map(pattern, 5, 6)
+    ours = np.full((5, 6), -1)
+    for dy, dx, ch in cfa.offsets(pattern):
+        ours[dy::2, dx::2] = ch
     for ch, mask in enumerate(masks):
         np.testing.assert_array_equal(ours == ch, mask)
 

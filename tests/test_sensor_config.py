@@ -6,7 +6,7 @@ import pytest
 
 from render.cli import main
 
-from .conftest import ROOT
+from tests.helpers import ROOT
 
 BASE = f"""
 [scene]

@@ -9,11 +9,11 @@ import pytest
 
 from render.camera.model import CameraModel
 from render.cli import main
-from render.config import SensorCfg, VignettingCfg
+from render.sensor.config import SensorCfg, VignettingCfg
 from render.seeds import FrameSeeds
 from render.sensor.model import simulate
 
-from .conftest import ROOT
+from tests.helpers import ROOT
 
 W, H = 96, 64
 

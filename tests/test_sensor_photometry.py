@@ -17,12 +17,13 @@ import tifffile
 
 from render.camera.model import CameraModel
 from render.cli import main
-from render.config import SensorCfg, VignettingCfg, load_config
-from render.frame import render_frame
+from render.api import load_config
+from render.sensor.config import SensorCfg, VignettingCfg
+from render.api import render_frame, write_frame
 from render.seeds import FrameSeeds
 from render.sensor.model import simulate
 
-from .conftest import ROOT
+from tests.helpers import ROOT
 
 BAND_CENTRES_M = np.array([650e-9, 550e-9, 450e-9])  # documented photon wavelengths of R, G, B
 
@@ -103,7 +104,7 @@ def test_flat_field_config_mean_dn_follows_camera_equation(tmp_path):
     out = tmp_path / "ff"
     overrides = {"camera.width": 64, "camera.height": 48, "camera.fx": 60.0, "camera.fy": 66.0, "camera.cx": 34.0, "camera.cy": 22.0}
     loaded = load_config(cfg, overrides)
-    render_frame(loaded, out)
+    write_frame(render_frame(loaded), out)
     raw = tifffile.imread(out / "flat_field_raw.tiff").astype(float)
     meta = json.loads((out / "flat_field.json").read_text())
     s = loaded.cfg.sensor

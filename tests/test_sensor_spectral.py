@@ -12,7 +12,7 @@ import numpy as np
 import scipy.constants as const
 import tifffile
 
-from .conftest import ROOT
+from tests.helpers import ROOT
 
 CAMERA = "Nikon 5100 (NPL)"
 

@@ -34,11 +34,13 @@ import colour
 import numpy as np
 import pytest
 
-from render.config import load_config, read_toml, validate_dict
-from render.engine.renderer import Renderer
+from render.api import load_config
+from render.config import validate_frame
+from render.validation import read_toml
+from tests.helpers import engine
 from render.seeds import FrameSeeds
 
-from .conftest import ROOT
+from tests.helpers import ROOT
 
 TINY_WIDTH = 48
 SPP = 16
@@ -83,9 +85,9 @@ def tiny_camera(cam) -> dict:
 
 def render(scene_file, camera, variant, spp=SPP):
     raw = {"scene": {"file": str(scene_file)}, "camera": camera, "render": {"spp": spp, "variant": variant}}
-    renderer = Renderer(validate_dict(ROOT / "configs" / "spectral_test.toml", raw))
+    renderer = engine(validate_frame(ROOT / "configs" / "spectral_test.toml", raw))
     counts = renderer.pass_counts(spp)
-    return renderer.render_beauty(counts, FrameSeeds(3).mitsuba(len(counts))).astype(np.float64)
+    return renderer.radiance(counts, FrameSeeds(3).mitsuba(len(counts))).astype(np.float64)
 
 
 @pytest.fixture(scope="module")
@@ -162,8 +164,8 @@ radiance = [1.0, 1.0, 1.0]
     cam = {"model": "orthographic", "width": 16, "height": 16, "metres_per_pixel": 0.05,
            "position": [0.0, 0.0, 3.0], "look_at": [0.0, 0.0, 0.0]}
     raw = {"scene": {"file": str(scene)}, "camera": cam, "render": {"spp": 64, "variant": variant, "max_depth": 2}}
-    renderer = Renderer(validate_dict(tmp_path / "patch_cfg.toml", raw))
-    img = renderer.render_beauty([64], FrameSeeds(5).mitsuba(1)).astype(np.float64)
+    renderer = engine(validate_frame(tmp_path / "patch_cfg.toml", raw))
+    img = renderer.radiance([64], FrameSeeds(5).mitsuba(1)).astype(np.float64)
     rho = np.array(PATCH_RGB8) / 255.0
     if encoding == "srgb":
         rho = colour.cctf_decoding(rho, function="sRGB")

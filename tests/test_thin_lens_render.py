@@ -39,8 +39,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from render.config import validate_dict
-from render.engine.renderer import Renderer
+from render.config import validate_frame
+from tests.helpers import engine
 from render.seeds import FrameSeeds
 
 WIDTH, HEIGHT = 128, 96
@@ -102,10 +102,10 @@ emitter = {{ radiance = [1.0, 1.0, 1.0] }}
                       "lens": {"focal_length_mm": F_M * 1e3, "f_number": F_NUMBER, "focus_distance_m": FOCUS_M}},
            # max_depth 1: the emitters seen directly and nothing else
            "render": {"spp": SPP, "max_depth": 1}}
-    loaded = validate_dict(folder / "dof.toml", raw)
-    renderer = Renderer(loaded)
+    loaded = validate_frame(folder / "dof.toml", raw)
+    renderer = engine(loaded)
     counts = renderer.pass_counts(SPP)
-    rgb = renderer.render_beauty(counts, FrameSeeds(0).mitsuba(len(counts)))
+    rgb = renderer.radiance(counts, FrameSeeds(0).mitsuba(len(counts)))
     return rgb.astype(np.float64).mean(axis=2)
 
 

@@ -35,11 +35,11 @@ import cv2
 import numpy as np
 import pytest
 
-from render.config import validate_dict
-from render.engine.renderer import Renderer
+from render.config import validate_frame
+from tests.helpers import engine
 from render.engine.setup import start
 
-from .conftest import ROOT
+from tests.helpers import ROOT
 
 XML = ROOT / "tests" / "data" / "two_spheres.xml"
 WIDTH, HEIGHT = 64, 48
@@ -64,12 +64,12 @@ def load():
            "camera": {"model": "pinhole", "width": WIDTH, "height": HEIGHT, "fx": FX,
                       "R": R_CAM.tolist(), "t": (-R_CAM @ C_CAM).tolist()},
            "render": {"spp": SPP, "max_depth": 4, "sampler": "independent"}}
-    return validate_dict(XML.parent / "xml_scene.toml", raw)
+    return validate_frame(XML.parent / "xml_scene.toml", raw)
 
 
 @pytest.fixture(scope="module")
 def renderer():
-    return Renderer(load())
+    return engine(load())
 
 
 def reference_labels():
@@ -162,7 +162,7 @@ def block_z(a, b):
 
 @pytest.fixture(scope="module")
 def ours(renderer):
-    return [renderer.render_beauty([SPP], [s]).astype(np.float64) for s in SEEDS[:RENDERS]]
+    return [renderer.radiance([SPP], [s]).astype(np.float64) for s in SEEDS[:RENDERS]]
 
 
 def test_beauty_equals_mitsubas_own_loading(ours):

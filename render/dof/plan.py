@@ -93,8 +93,13 @@ def _candidates(dof, scene):
     """``(key, object)`` pairs: the named targets, or every emissive disk."""
     if dof.targets is None:
         return [("dof.targets", o) for o in scene.objects if o.shape == "disk" and o.emitter is not None]
-    names = {o.name: o for o in scene.objects}
-    return [(f"dof.targets[{i}]", names.get(n, n)) for i, n in enumerate(dof.targets)]
+    out = []
+    for i, name in enumerate(dof.targets):
+        try:
+            out.append((f"dof.targets[{i}]", scene.object(name)))
+        except KeyError:
+            out.append((f"dof.targets[{i}]", name))  # reported by config_problems
+    return out
 
 
 def depth_m(cam: CameraModel, point_w) -> float:

@@ -91,7 +91,7 @@ def versions() -> dict:
     import drjit as dr
     import mitsuba as mi
 
-    from .. import __version__
+    from importlib.metadata import version
 
-    return {"package": __version__, "mitsuba": mi.__version__, "drjit": dr.__version__,
+    return {"package": version("render"), "mitsuba": mi.__version__, "drjit": dr.__version__,
             "llvm": ".".join(map(str, dr.detail.llvm_version()))}

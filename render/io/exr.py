@@ -29,8 +29,3 @@ def write_exr(path, channels: dict) -> None:
         with OpenEXR.File(header, data) as f:
             f.write(str(tmp))
 
-
-def read_exr(path) -> dict:
-    """All channels of an EXR as a dict of (H, W) arrays."""
-    with OpenEXR.File(str(path), separate_channels=True) as f:
-        return {name: np.array(ch.pixels) for name, ch in f.channels().items()}

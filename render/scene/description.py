@@ -263,6 +263,13 @@ class Scene(Strict):
     def material_of(self, obj: Object) -> Material:
         return self.materials[obj.material] if isinstance(obj.material, str) else obj.material
 
+    def object(self, name: str) -> Object:
+        """The object called ``name`` (``KeyError`` when there is none)."""
+        for obj in self.objects:
+            if obj.name == name:
+                return obj
+        raise KeyError(name)
+
     def instance_id(self, name: str) -> int:
         """1-based id of the named object (0 is the background)."""
         return [o.name for o in self.objects].index(name) + 1

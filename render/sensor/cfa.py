@@ -21,15 +21,6 @@ def offsets(pattern: str) -> list[tuple[int, int, int]]:
     return [(i // 2, i % 2, _INDEX[c]) for i, c in enumerate(pattern)]
 
 
-def channel_map(pattern: str, height: int, width: int) -> np.ndarray:
-    """Channel index (0 R, 1 G, 2 B) of every pixel, int8 (H, W); -1 everywhere for ``"none"``."""
-    out = np.full((height, width), -1, np.int8)
-    if pattern != "none":
-        for dy, dx, ch in offsets(pattern):
-            out[dy::2, dx::2] = ch
-    return out
-
-
 def mosaic(image: np.ndarray, pattern: str, mono_scale: float = 1.0) -> np.ndarray:
     """Sample an (H, W, 3) image through the filter array, (H, W).
 

@@ -26,6 +26,7 @@ render: $(STAMP)
 	$(LLVM) $(BIN)/render image $(CONFIG)
 
 test: $(STAMP)
+	$(BIN)/ruff check .
 	$(LLVM) $(BIN)/python -m pytest -q tests
 
 bench: $(STAMP)

@@ -62,9 +62,10 @@ def bare_script(tmp: Path) -> Path:
     from render.engine.setup import start
 
     mi = start("llvm_ad_rgb", 0)
+    import numpy as np
+
     from render.engine.scene_builder import build_dict
     from render.scene.loader import load_scene
-    import numpy as np
 
     def lit(x):
         if isinstance(x, dict):

@@ -25,9 +25,9 @@ def engine(loaded, exposure_s=None, line_time_s=None, distorted=False, timed=Fal
     kernel's time switch follows them); ``distorted`` and ``timed`` force the
     kernel's switches on, as a dataset covering other frames would.
     """
+    from render.engine.core import Engine
     from render.engine.kernel import KernelSpec, needs_time
     from render.frame import film_weights
-    from render.engine.core import Engine
 
     exp = loaded.exposure_s if exposure_s is None else exposure_s
     line = loaded.line_time_s if line_time_s is None else line_time_s

@@ -17,9 +17,9 @@ import cv2
 import numpy as np
 import pytest
 
+from render.api import load_config
 from render.camera.report import optics
 from render.cli import main
-from render.api import load_config
 
 ROOT = Path(__file__).resolve().parents[1]
 SHIPPED = sorted((ROOT / "configs").glob("*.toml"))

@@ -17,13 +17,13 @@ import datetime as dt
 import json
 import math
 import tempfile
-import tomllib
 import typing
 import warnings
 from pathlib import Path
 
 import numpy as np
 import pytest
+import tomllib
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from pydantic import BaseModel

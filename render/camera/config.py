@@ -11,7 +11,8 @@ from typing import Annotated, Literal, Optional
 
 from pydantic import Field
 
-from ..validation import MAX_SIDE_PX, PositiveFloat, Strict, Vec3, Mat3
+from ..validation import MAX_SIDE_PX, Mat3, PositiveFloat, Strict, Vec3
+
 
 class LensCfg(Strict):
     f_number: PositiveFloat

@@ -80,7 +80,7 @@ def camera_to_world_gl(R, t) -> np.ndarray:
 
 
 def _intrinsics_ns(cam) -> dict:
-    """nerfstudio's intrinsics of one camera (principal point +0.5, see the module docstring)."""
+    """Nerfstudio's intrinsics of one camera (principal point +0.5, see the module docstring)."""
     K, d = np.asarray(cam["K"], float), list(cam["dist"]) + [0.0] * 3
     out = {"fl_x": K[0, 0], "fl_y": K[1, 1], "cx": K[0, 2] + 0.5, "cy": K[1, 2] + 0.5,
            "w": cam["width"], "h": cam["height"], "k1": d[0], "k2": d[1], "p1": d[2], "p2": d[3]}
@@ -90,7 +90,7 @@ def _intrinsics_ns(cam) -> dict:
 
 
 def transforms_json(records) -> dict:
-    """nerfstudio's ``transforms.json``: shared intrinsics at the top, per-frame ones where they vary."""
+    """Nerfstudio's ``transforms.json``: shared intrinsics at the top, per-frame ones where they vary."""
     intr = [_intrinsics_ns(r["camera"]) for r in records]
     shared = all(i == intr[0] for i in intr)
     out = {"camera_model": "OPENCV", **(intr[0] if shared else {})}

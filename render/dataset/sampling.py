@@ -18,7 +18,7 @@ from .spec import DatasetCfg, Vary, span
 
 
 def _plain(x):
-    """numpy scalars and arrays to Python floats and lists (JSON, TOML-like values)."""
+    """Numpy scalars and arrays to Python floats and lists (JSON, TOML-like values)."""
     a = np.asarray(x, float)
     return float(a) if a.ndim == 0 else [float(v) for v in a]
 

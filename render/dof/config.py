@@ -11,6 +11,7 @@ from pydantic import AfterValidator, Field
 
 from ..validation import PositiveFloat, Strict
 
+
 def _distinct(values):
     if len(set(values)) != len(values):
         raise ValueError(f"must not repeat a value (got {values})")

@@ -32,9 +32,9 @@ def contact_sheet_figure(settings, pictures, f_numbers, focus_distances_m, targe
         One axes per panel, titled with its f-number and focus distance and
         captioned with its near/far limits and hyperfocal distance (metres).
     """
-    from .plan import depth_m, project_px
-
     from matplotlib.figure import Figure
+
+    from .plan import depth_m, project_px
 
     rows, cols = len(focus_distances_m), len(f_numbers)
     h, w = pictures[0].shape[:2]

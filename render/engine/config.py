@@ -12,6 +12,7 @@ from pydantic import Field, field_validator
 
 from ..validation import Strict, typed_union
 
+
 class RenderCfg(Strict):
     spp: Annotated[int, Field(ge=1, le=1 << 20)] = 64
     #: Mitsuba's max_depth is a 32-bit int (-1 = unbounded)

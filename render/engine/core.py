@@ -61,7 +61,8 @@ def _aligned(a: np.ndarray, alignment: int = 64) -> np.ndarray:
 def _film(spec: KernelSpec, film_weights) -> dict:
     """An RGB ``hdrfilm``; with ``film_weights`` (spectral variant with a sensor) a
     ``specfilm`` whose three channels are the sensor's weights ``S_c(lambda) lambda / 1 um``
-    (:meth:`render.sensor.channels.Sensitivities.film_weights`)."""
+    (:meth:`render.sensor.channels.Sensitivities.film_weights`).
+    """
     base = {"width": spec.width, "height": spec.height, "rfilter": {"type": "box"}}
     if film_weights is None:
         return {"type": "hdrfilm", "pixel_format": "rgb", **base}

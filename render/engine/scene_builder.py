@@ -14,6 +14,7 @@ import numpy as np
 
 from ..errors import SceneError
 
+
 def shape_key(instance_id: int) -> str:
     return f"obj{instance_id}"
 

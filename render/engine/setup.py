@@ -88,10 +88,10 @@ def start(variant: str = "llvm_ad_rgb", threads: int = 0):
 
 def versions() -> dict:
     """Versions of this package, Mitsuba, Dr.Jit and the LLVM in use."""
+    from importlib.metadata import version
+
     import drjit as dr
     import mitsuba as mi
-
-    from importlib.metadata import version
 
     return {"package": version("render"), "mitsuba": mi.__version__, "drjit": dr.__version__,
             "llvm": ".".join(map(str, dr.detail.llvm_version()))}

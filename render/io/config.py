@@ -1,9 +1,9 @@
-"""The ``[outputs]`` keys: which files a frame writes.
-"""
+"""The ``[outputs]`` keys: which files a frame writes."""
 
 from __future__ import annotations
 
 from ..validation import Strict
+
 
 class OutputsCfg(Strict):
     exr: bool = True

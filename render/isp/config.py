@@ -1,5 +1,4 @@
-"""The ``[isp]`` keys: demosaicing method and white balance.
-"""
+"""The ``[isp]`` keys: demosaicing method and white balance."""
 
 from __future__ import annotations
 
@@ -8,6 +7,7 @@ from typing import Annotated, Literal
 from pydantic import Field
 
 from ..validation import PositiveFloat, Strict, typed_union
+
 
 class IspCfg(Strict):
     demosaic: Literal["bilinear", "malvar2004", "menon2007"] = "malvar2004"

@@ -1,11 +1,11 @@
-"""The ``[scene]`` table of a config: the scene file and per-object overrides.
-"""
+"""The ``[scene]`` table of a config: the scene file and per-object overrides."""
 
 from __future__ import annotations
 
 from typing import Any
 
 from ..validation import FileName, Strict
+
 
 class SceneCfg(Strict):
     file: FileName

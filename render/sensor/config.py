@@ -1,5 +1,4 @@
-"""The ``[sensor]`` keys and the checks that need more than one key.
-"""
+"""The ``[sensor]`` keys and the checks that need more than one key."""
 
 from __future__ import annotations
 
@@ -10,6 +9,7 @@ from pydantic import Field
 
 from ..errors import KeyedError
 from ..validation import FileName, NonNegFloat, PositiveFloat, Strict, typed_union
+
 
 class VignettingCfg(Strict):
     natural: bool = True

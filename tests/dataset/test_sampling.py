@@ -21,7 +21,6 @@ from render.dataset import sampling
 from render.dataset.plan import plan_dataset
 from render.dataset.spec import DatasetCfg
 from render.errors import ConfigError
-
 from tests.helpers import ROOT
 
 N = 600

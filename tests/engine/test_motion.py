@@ -17,9 +17,8 @@ import pytest
 
 from render import cli
 from render.engine.slices import SLICE_MOTION_PX
-from tests.conftest import write
-from tests.test_rolling_shutter import (CX, DEPTH_M, FX, HEIGHT, LINE_TIME_S, SPEED_MPS, SPP, half_plane_scene, render,
-                                        renderer)
+from tests.engine.test_rolling_shutter import CX, DEPTH_M, FX, HEIGHT, LINE_TIME_S, SPEED_MPS, SPP, half_plane_scene, render, renderer
+from tests.helpers import write
 
 EXPOSURE_S = 1e-4
 EDGE_X = -0.17

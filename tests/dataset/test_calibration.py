@@ -24,9 +24,7 @@ import numpy as np
 import pytest
 
 from render.dataset.run import run_dataset
-from tests.helpers import read_exr
-
-from tests.helpers import ROOT
+from tests.helpers import ROOT, read_exr
 
 CONFIG = ROOT / "configs" / "dataset_calibration.toml"
 

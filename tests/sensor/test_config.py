@@ -5,7 +5,6 @@ from __future__ import annotations
 import pytest
 
 from render.cli import main
-
 from tests.helpers import ROOT
 
 BASE = f"""

@@ -26,7 +26,6 @@ from render.dataset.plan import plan_dataset
 from render.dataset.worker import frame_job
 from tests.helpers import ROOT, engine, write
 
-
 FRAMES = 5
 
 

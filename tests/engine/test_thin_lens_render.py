@@ -40,8 +40,8 @@ import numpy as np
 import pytest
 
 from render.config import validate_frame
-from tests.helpers import engine
 from render.seeds import FrameSeeds
+from tests.helpers import engine
 
 WIDTH, HEIGHT = 128, 96
 F_M, F_NUMBER, FOCUS_M = 0.050, 2.0, 2.0

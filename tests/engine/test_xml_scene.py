@@ -36,10 +36,8 @@ import numpy as np
 import pytest
 
 from render.config import validate_frame
-from tests.helpers import engine
 from render.engine.setup import start
-
-from tests.helpers import ROOT
+from tests.helpers import ROOT, engine
 
 XML = ROOT / "tests" / "data" / "two_spheres.xml"
 WIDTH, HEIGHT = 64, 48

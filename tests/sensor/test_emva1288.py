@@ -18,8 +18,8 @@ import scipy.constants as const
 import tifffile
 
 from render.camera.model import CameraModel
-from render.sensor.config import SensorCfg, VignettingCfg
 from render.seeds import FrameSeeds
+from render.sensor.config import SensorCfg, VignettingCfg
 from render.sensor.model import simulate
 
 W, H = 256, 256

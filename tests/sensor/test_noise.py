@@ -9,10 +9,9 @@ import pytest
 
 from render.camera.model import CameraModel
 from render.cli import main
-from render.sensor.config import SensorCfg, VignettingCfg
 from render.seeds import FrameSeeds
+from render.sensor.config import SensorCfg, VignettingCfg
 from render.sensor.model import simulate
-
 from tests.helpers import ROOT
 
 W, H = 96, 64

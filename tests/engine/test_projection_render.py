@@ -38,8 +38,8 @@ import numpy as np
 import pytest
 
 from render.config import validate_frame
-from tests.helpers import engine
 from render.seeds import FrameSeeds
+from tests.helpers import engine
 
 WIDTH, HEIGHT = 320, 240
 RADIUS_M = 0.025

@@ -45,10 +45,8 @@ import numpy as np
 import pytest
 
 from render.config import validate_frame
-from tests.helpers import engine
 from render.engine.setup import start
-
-from tests.helpers import ROOT
+from tests.helpers import ROOT, engine
 
 WIDTH, HEIGHT = 64, 48
 SPP = 121

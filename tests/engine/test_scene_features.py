@@ -40,9 +40,9 @@ from PIL import Image
 from scipy.spatial.transform import Rotation
 
 from render.config import validate_frame
-from tests.helpers import engine
 from render.io.exr import write_exr
 from render.seeds import FrameSeeds
+from tests.helpers import engine
 
 #: float32 intersection and depth (see the module docstring)
 Z_REL_TOL = 1e-4

@@ -7,8 +7,8 @@ import colour_demosaicing as cd
 import numpy as np
 import pytest
 
-from render.isp.config import IspCfg
 from render.isp.colour import correction_matrix, xyz_to_camera
+from render.isp.config import IspCfg
 from render.isp.demosaic import METHODS, demosaic
 from render.isp.pipeline import develop
 from render.sensor.channels import channels_for, load_sensitivities, rgb_channels

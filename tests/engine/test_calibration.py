@@ -25,10 +25,8 @@ import numpy as np
 import pytest
 
 from render.config import validate_frame
-from tests.helpers import engine
 from render.seeds import FrameSeeds
-
-from tests.helpers import ROOT
+from tests.helpers import ROOT, engine
 
 WIDTH, HEIGHT = 640, 480
 INTRINSICS = {"fx": 620.0, "fy": 600.0, "cx": 331.5, "cy": 228.0}

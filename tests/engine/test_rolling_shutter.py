@@ -33,8 +33,7 @@ import pytest
 
 from render.config import validate_frame
 from render.engine.core import Engine
-from tests.helpers import engine
-from tests.conftest import write
+from tests.helpers import engine, write
 
 WIDTH, HEIGHT = 64, 48
 FX, FY = 64.0, 72.0  # fy differs: a vertical edge's shear depends on fx only

@@ -10,9 +10,9 @@ import pytest
 import scipy.constants as const
 
 from render.camera.model import CameraModel
-from render.sensor.config import SensorCfg
 from render.seeds import FrameSeeds
 from render.sensor import cfa
+from render.sensor.config import SensorCfg
 from render.sensor.model import simulate
 
 PATTERNS = ["RGGB", "BGGR", "GRBG", "GBRG"]

@@ -26,7 +26,6 @@ import pytest
 from render.cli import main
 from render.dataset import runners
 from render.dataset.run import run_dataset
-
 from tests.helpers import ROOT, write
 
 FRAMES = 6

@@ -15,14 +15,12 @@ import pytest
 import scipy.constants as const
 import tifffile
 
+from render.api import load_config, render_frame, write_frame
 from render.camera.model import CameraModel
 from render.cli import main
-from render.api import load_config
-from render.sensor.config import SensorCfg, VignettingCfg
-from render.api import render_frame, write_frame
 from render.seeds import FrameSeeds
+from render.sensor.config import SensorCfg, VignettingCfg
 from render.sensor.model import simulate
-
 from tests.helpers import ROOT
 
 BAND_CENTRES_M = np.array([650e-9, 550e-9, 450e-9])  # documented photon wavelengths of R, G, B

@@ -250,7 +250,6 @@ def test_thin_lens_intrinsics_from_focal_length_use_the_image_distance(tmp_path)
     s_o = 2 m: s_i = 50 * 2000 / 1950 = 51.28205 mm, so fx = s_i / p =
     1025.641 px (not f / p = 1000 px); a pinhole with the same keys has 1000."""
     from render.config import validate_frame
-
     from tests.helpers import ROOT
 
     raw = {"scene": {"file": str(ROOT / "scenes" / "checkerboard.toml")},

@@ -11,19 +11,18 @@ from __future__ import annotations
 import csv
 import math
 import textwrap
-import tomllib
 
 import drjit as dr
 import numpy as np
 import pytest
+import tomllib
 from PIL import Image
 
-from render.cli import main
 from render.api import load_config
+from render.cli import main
 from render.dof import run_dof
 from render.dof.measure import blur_diameter_px
 from render.dof.plan import plan_sweep
-
 from tests.helpers import ROOT
 
 SCENE = ROOT / "scenes" / "dof_row.toml"

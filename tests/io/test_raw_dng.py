@@ -11,15 +11,14 @@ import tifffile
 
 from render.camera.model import CameraModel
 from render.cli import main
-from render.isp.config import IspCfg
-from render.sensor.config import SensorCfg
 from render.io.dng import write_dng
 from render.io.images import write_tiff
+from render.isp.config import IspCfg
 from render.isp.pipeline import develop
 from render.seeds import FrameSeeds
 from render.sensor.channels import rgb_channels
+from render.sensor.config import SensorCfg
 from render.sensor.model import simulate
-
 from tests.helpers import ROOT
 
 

@@ -36,11 +36,9 @@ import pytest
 
 from render.api import load_config
 from render.config import validate_frame
-from render.validation import read_toml
-from tests.helpers import engine
 from render.seeds import FrameSeeds
-
-from tests.helpers import ROOT
+from render.validation import read_toml
+from tests.helpers import ROOT, engine
 
 TINY_WIDTH = 48
 SPP = 16

@@ -36,9 +36,7 @@ import pycolmap
 import pytest
 
 from render.dataset.run import run_dataset
-from tests.helpers import read_exr
-
-from tests.helpers import write
+from tests.helpers import read_exr, write
 
 WIDTH, HEIGHT = 128, 96
 FRAMES = 5

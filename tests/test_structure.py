@@ -148,3 +148,26 @@ def test_package_ships_py_typed():
     assert (PACKAGE / "py.typed").is_file()
     names = {m.name for m in pkgutil.iter_modules([str(PACKAGE)])}
     assert {"api", "cli", "config", "frame", "validation"} <= names
+
+
+def _test_imports() -> set[str]:
+    """Package modules that some test file (other than this one) imports by name."""
+    used = set()
+    for path in (ROOT / "tests").rglob("*.py"):
+        if path.name == Path(__file__).name:
+            continue
+        for node in ast.walk(ast.parse(path.read_text(), str(path))):
+            if isinstance(node, ast.Import):
+                used.update(alias.name for alias in node.names)
+            elif isinstance(node, ast.ImportFrom) and node.module and node.module.split(".")[0] == "render":
+                used.add(node.module)
+                used.update(f"{node.module}.{alias.name}" for alias in node.names)
+    return used
+
+
+def test_every_module_is_imported_by_a_unit_test():
+    """Each module under render/ has a test that imports it by name (not only through another module)."""
+    used = _test_imports()
+    missing = sorted(m for m in MODULES if m != "render" and not m.endswith("__init__") and m not in used
+                     and not (MODULES[m].name == "__init__.py"))
+    assert not missing, missing

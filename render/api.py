@@ -95,7 +95,7 @@ def render_frame(config: Union[LoadedConfig, str, Path, dict], progress: Optiona
     config : LoadedConfig, path or dict
         A loaded config, or anything :func:`load_config` takes.
     progress : callable, optional
-        ``progress(done_spp, total_spp)`` after each render pass.
+        ``progress(done, total)`` after each rendered tile.
 
     Returns
     -------

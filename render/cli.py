@@ -11,7 +11,9 @@ import argparse
 import os
 import sys
 import time
+from collections.abc import Sequence
 from pathlib import Path
+from typing import NoReturn
 
 from .errors import EngineError, InputError
 
@@ -21,7 +23,7 @@ DEFAULT_OUT = Path("outputs")
 class _Parser(argparse.ArgumentParser):
     """argparse, but a bad flag is one line and exit status 2."""
 
-    def error(self, message):
+    def error(self, message: str) -> NoReturn:
         raise InputError(f"{self.prog}: {message} (see --help)")
 
 
@@ -30,7 +32,7 @@ def _build_parser() -> argparse.ArgumentParser:
     sub = p.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     sub.required = True
 
-    def common(sp, out=True):
+    def common(sp: argparse.ArgumentParser, out: bool = True) -> None:
         sp.add_argument("config", metavar="CONFIG", help="TOML config file (see configs/ and the README)")
         if out:
             sp.add_argument("--out", metavar="DIR", type=Path,
@@ -65,7 +67,7 @@ def _out_dir(args, loaded) -> Path:
     return args.out if args.out is not None else DEFAULT_OUT / loaded.name
 
 
-def cmd_image(args) -> int:
+def cmd_image(args: argparse.Namespace) -> int:
     from .api import load_config, render_frame, write_frame
 
     overrides = {}
@@ -92,22 +94,22 @@ def cmd_image(args) -> int:
 
 
 class _Bar:
-    """A tqdm bar over samples per pixel, shown only for multi-pass renders."""
+    """A tqdm bar over the tiles of a frame, shown only when there are several."""
 
     def __init__(self, total):
         self.total, self.bar, self.last = total, None, 0
 
-    def update(self, done, total):
+    def update(self, done: int, total: int) -> None:
         if self.bar is None:
             if done >= total:
                 return
             from tqdm import tqdm
 
-            self.bar = tqdm(total=total, unit="spp", desc="render", file=sys.stderr, leave=False)
+            self.bar = tqdm(total=total, unit="tile", desc="render", file=sys.stderr, leave=False)
         self.bar.update(done - self.last)
         self.last = done
 
-    def close(self):
+    def close(self) -> None:
         if self.bar is not None:
             self.bar.close()
 
@@ -116,7 +118,7 @@ def _progress(quiet, total):
     return None if quiet else _Bar(total)
 
 
-def cmd_check(args) -> int:
+def cmd_check(args: argparse.Namespace) -> int:
     from .api import load_config
     from .camera.report import describe
 
@@ -125,7 +127,7 @@ def cmd_check(args) -> int:
     return 0
 
 
-def cmd_dof(args) -> int:
+def cmd_dof(args: argparse.Namespace) -> int:
     from .api import load_config
     from .dof import run_dof
     from .errors import ConfigError
@@ -136,7 +138,7 @@ def cmd_dof(args) -> int:
     out = _out_dir(args, loaded)
     bar = None
 
-    def progress(done, total):
+    def progress(done: int, total: int) -> None:
         nonlocal bar
         if bar is None:  # only once rendering has started: a bad config prints its one line alone
             from tqdm import tqdm
@@ -157,7 +159,7 @@ def cmd_dof(args) -> int:
     return 0
 
 
-def cmd_dataset(args) -> int:
+def cmd_dataset(args: argparse.Namespace) -> int:
     from .dataset.run import run_dataset
 
     if args.workers < 1:
@@ -178,7 +180,7 @@ def cmd_dataset(args) -> int:
 COMMANDS = {"image": cmd_image, "check": cmd_check, "dof": cmd_dof, "dataset": cmd_dataset}
 
 
-def main(argv=None) -> int:
+def main(argv: Sequence[str] | None = None) -> int:
     try:
         args = _build_parser().parse_args(argv)
         return COMMANDS[args.command](args)

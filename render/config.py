@@ -27,6 +27,7 @@ from pydantic import Field, ValidationError, field_validator
 from .camera.config import CameraCfg
 from .camera.model import CameraModel, camera_from_config
 from .engine.config import RenderCfg
+from .engine.tiles import plan_tiles
 from .errors import ConfigError, InputError, KeyedError
 from .io.config import OutputsCfg
 from .isp.config import IspCfg
@@ -169,6 +170,11 @@ def validate_frame(path: Path, raw: dict, values: Optional[dict] = None) -> Load
             lines.extend(e.lines)
     elif cfg.scene.objects:
         lines.append(f"{path}: scene.objects: overrides need a scene in our TOML format, not Mitsuba XML")
+    if camera is not None:
+        try:
+            plan_tiles(camera.width, camera.height, cfg.render.spp, cfg.render.memory_gb)
+        except KeyedError as e:
+            lines.append(f"{path}: {e.key}: {e.message}")
     if (cfg.sensor is not None or cfg.outputs.dng) and camera is not None:
         problems = sensor_problems(cfg.sensor, camera, cfg.render.variant, cfg.outputs.dng, path.parent)
         lines.extend(f"{path}: {m}" for m in problems)

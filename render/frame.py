@@ -11,13 +11,16 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable, Optional
+from typing import TYPE_CHECKING, Callable, Optional
 
 import numpy as np
 
 from .engine.core import Engine
 from .engine.kernel import KernelSpec
 from .seeds import FrameSeeds
+
+if TYPE_CHECKING:
+    from .config import LoadedConfig
 
 
 @dataclass
@@ -60,7 +63,7 @@ class Frame:
     timings_s: dict = field(default_factory=dict)
 
 
-def film_weights(spec: KernelSpec):
+def film_weights(spec: KernelSpec) -> Optional[tuple[np.ndarray, np.ndarray]]:
     """``(wavelengths_nm, weights (3, n))`` of the spectral film a spec compiles, or ``None``."""
     if not spec.spectral_film:
         return None
@@ -70,7 +73,7 @@ def film_weights(spec: KernelSpec):
     return sens.wavelengths_nm, sens.film_weights()
 
 
-def open_engine(loaded, spec: Optional[KernelSpec] = None) -> Engine:
+def open_engine(loaded: LoadedConfig, spec: Optional[KernelSpec] = None) -> Engine:
     """Load the scene of ``loaded`` with the kernel of ``spec`` (default: this frame's own)."""
     spec = spec if spec is not None else KernelSpec.of(loaded)
     return Engine(loaded, spec, film_weights(spec))
@@ -95,7 +98,7 @@ class FramePipeline:
         self.engine = open_engine(loaded, spec)
         self.load_s = time.perf_counter() - t0
 
-    def frame(self, loaded, frame_index: int = 0, progress: Optional[Callable[[int, int], None]] = None,
+    def frame(self, loaded: LoadedConfig, frame_index: int = 0, progress: Optional[Callable[[int, int], None]] = None,
               extra_metadata: Optional[dict] = None) -> Frame:
         """Render ``loaded`` (same scene, any camera the kernel admits) into a :class:`Frame`.
 
@@ -107,7 +110,7 @@ class FramePipeline:
         frame_index : int
             Seeds derive from ``(seed, frame_index)``.
         progress : callable, optional
-            ``progress(done_spp, spp)`` after each render pass.
+            ``progress(done, total)`` after each rendered tile.
         extra_metadata : dict, optional
             Merged into the metadata (a dataset's sampled values).
         """
@@ -138,6 +141,8 @@ class FramePipeline:
             "render": {"spp": sum(passes), "spp_requested": cfg.render.spp, "passes": passes, "pass_seeds": seeds.mitsuba(len(passes)),
                        "max_depth": cfg.render.max_depth, "variant": cfg.render.variant,
                        "sampler": cfg.render.sampler, "threads": cfg.render.threads,
+                       "memory_gb": cfg.render.memory_gb,
+                       "tiles": {"size": [engine.spec.tiles.width, engine.spec.tiles.height], "count": engine.spec.tiles.count},
                        **engine.slice_metadata()},
             "scene": {"file": cfg.scene.file, "objects": engine.object_names},
         }
@@ -207,7 +212,7 @@ class FramePipeline:
         return srgb_8bit(linear), sensor_frame
 
 
-def write_frame(frame: Frame, folder, stem: Optional[str] = None) -> dict:
+def write_frame(frame: Frame, folder: str | Path, stem: Optional[str] = None) -> dict:
     """Write the enabled outputs of one frame, each atomically; JSON last.
 
     Parameters

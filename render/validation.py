@@ -11,8 +11,9 @@ from __future__ import annotations
 
 import json
 import re
+from collections.abc import Callable
 from pathlib import Path
-from typing import Annotated, Optional, Union
+from typing import Annotated, Any, Optional, Union
 
 import tomllib
 from pydantic import AfterValidator, BaseModel, ConfigDict, Discriminator, Field, Tag, ValidationError
@@ -41,7 +42,7 @@ def _file_name(v: str) -> str:
 FileName = Annotated[str, AfterValidator(_file_name)]
 
 
-def toml_type(value) -> Optional[str]:
+def toml_type(value: Any) -> Optional[str]:
     """The TOML type of a parsed value: "boolean", "number", "string", "array", "table"."""
     for types, name in ((bool, "boolean"), ((int, float), "number"), (str, "string"), (list, "array"), (dict, "table")):
         if isinstance(value, types):
@@ -49,7 +50,7 @@ def toml_type(value) -> Optional[str]:
     return None
 
 
-def typed_union(members: dict, expected: str, pick=toml_type):
+def typed_union(members: dict, expected: str, pick: Callable[[Any], Optional[str]] = toml_type) -> Any:
     """A union whose branch is chosen from the value before validating it.
 
     Pydantic reports an error from every branch of a plain union; choosing
@@ -67,7 +68,7 @@ def typed_union(members: dict, expected: str, pick=toml_type):
         ``value -> tag`` (or ``None``); the TOML type by default.
     """
 
-    def choose(value):
+    def choose(value: Any) -> Optional[str]:
         for tag, tp in members.items():  # model instances (defaults, serialisation)
             if isinstance(tp, type) and issubclass(tp, BaseModel) and isinstance(value, tp):
                 return f"<{tag}>"
@@ -160,7 +161,7 @@ def validation_items(exc: ValidationError) -> list[tuple[str, str]]:
     return items
 
 
-def validation_lines(path, exc: ValidationError, prefix: str = "") -> list[str]:
+def validation_lines(path: str | Path, exc: ValidationError, prefix: str = "") -> list[str]:
     """One ``file: key: message`` line per pydantic error."""
     return [f"{path}: {join_key(prefix, key)}: {message}" for key, message in validation_items(exc)]
 
@@ -175,7 +176,7 @@ def file_problem(path: Path) -> Optional[str]:
         return f"cannot be used as a file name ({getattr(e, 'strerror', None) or e})"
 
 
-def set_dotted(data: dict, key: str, value) -> None:
+def set_dotted(data: dict, key: str, value: Any) -> None:
     """Set ``data['a']['b']['c'] = value`` for ``key = 'a.b.c'``, creating tables."""
     parts = key.split(".")
     node = data

@@ -13,9 +13,16 @@ The functions use arithmetic only, so they accept numpy arrays, Python
 floats and Dr.Jit arrays alike (the renderer's ray generator calls them).
 """
 
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
 import numpy as np
 
-from .intrinsics import normalised_to_pixel, pixel_to_normalised
+from .intrinsics import Array, normalised_to_pixel, pixel_to_normalised
+
+if TYPE_CHECKING:
+    from numpy.typing import ArrayLike
 
 #: Newton iterations used to invert the distortion, here and in the renderer.
 UNDISTORT_ITERATIONS = 12
@@ -32,7 +39,7 @@ def _radial(r2, k):
     return radial, dradial
 
 
-def distort(x, y, k):
+def distort(x: Array, y: Array, k: Array) -> tuple[Array, Array]:
     """Apply the distortion to normalised coordinates.
 
     Parameters
@@ -55,7 +62,7 @@ def distort(x, y, k):
     return xd, yd
 
 
-def distort_jacobian(x, y, k):
+def distort_jacobian(x: Array, y: Array, k: Array) -> tuple[Array, Array, Array, Array, Array, Array]:
     """Distortion and its 2x2 Jacobian ``d(x_d, y_d) / d(x, y)``.
 
     Returns
@@ -74,7 +81,7 @@ def distort_jacobian(x, y, k):
     return xd, yd, j11, cross, cross, j22
 
 
-def undistort(xd, yd, k, iterations=UNDISTORT_ITERATIONS):
+def undistort(xd: Array, yd: Array, k: Array, iterations: int = UNDISTORT_ITERATIONS) -> tuple[Array, Array]:
     """Invert :func:`distort` by Newton's method, starting at ``(x_d, y_d)``.
 
     A fixed number of iterations keeps the function a straight-line program,
@@ -103,12 +110,12 @@ def undistort(xd, yd, k, iterations=UNDISTORT_ITERATIONS):
     return x, y
 
 
-def is_identity(k) -> bool:
+def is_identity(k: ArrayLike) -> bool:
     """True when every coefficient is zero."""
     return not np.any(np.asarray(k, dtype=float))
 
 
-def inverse_error_px(K, k, width, height, step_px=4.0):
+def inverse_error_px(K: ArrayLike, k: ArrayLike, width: int, height: int, step_px: float = 4.0) -> float:
     """Largest round-trip error of :func:`undistort` over the image, in pixels.
 
     Every pixel position on a grid of ``step_px`` (edges included, from

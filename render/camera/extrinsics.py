@@ -1,11 +1,18 @@
 """Extrinsics: world-to-camera ``(R, t)`` in OpenCV axes (x right, y down, z forward)."""
 
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from ..errors import KeyedError
 
+if TYPE_CHECKING:
+    from numpy.typing import ArrayLike
 
-def look_at(position, target, up=(0.0, 1.0, 0.0), key="camera"):
+
+def look_at(position: ArrayLike, target: ArrayLike, up: ArrayLike = (0.0, 1.0, 0.0), key: str = "camera") -> tuple[np.ndarray, np.ndarray]:
     """World-to-camera rotation and translation of a camera at ``position``.
 
     The optical axis (+z) points at ``target``; image "up" (-y) leans towards
@@ -41,7 +48,7 @@ def look_at(position, target, up=(0.0, 1.0, 0.0), key="camera"):
     return R, -R @ c
 
 
-def check_rotation(R, key="camera.R", tol=1e-6):
+def check_rotation(R: ArrayLike, key: str = "camera.R", tol: float = 1e-6) -> None:
     """Raise :class:`KeyedError` unless ``R`` is orthonormal with det +1."""
     R = np.asarray(R, float)
     err = np.abs(R @ R.T - np.eye(3)).max()
@@ -51,6 +58,6 @@ def check_rotation(R, key="camera.R", tol=1e-6):
         raise KeyedError(key, "must be a rotation (det = -1 is a reflection)")
 
 
-def camera_centre(R, t):
+def camera_centre(R: ArrayLike, t: ArrayLike) -> np.ndarray:
     """Camera centre in world coordinates, ``C = -R^T t``."""
     return -np.asarray(R, float).T @ np.asarray(t, float)

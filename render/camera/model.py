@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, replace
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -29,6 +30,9 @@ from . import thin_lens
 from .distortion import inverse_error_px, is_identity
 from .extrinsics import camera_centre, check_rotation, look_at
 from .projection import project_points, world_to_camera
+
+if TYPE_CHECKING:
+    from numpy.typing import ArrayLike
 
 #: the inverse distortion must reproduce every pixel to this accuracy
 MAX_UNDISTORT_ERROR_PX = 1e-3
@@ -133,11 +137,11 @@ class CameraModel:
             K[0, 0] = K[1, 1] = thin_lens.image_distance(f, s_o) / self.pixel_pitch_m
         return replace(self, K=K, f_number=N, focus_distance_m=s_o)
 
-    def project(self, points_w) -> np.ndarray:
+    def project(self, points_w: ArrayLike) -> np.ndarray:
         """Pixels ``(u, v)`` of world points through the full model (at the frame's start), shape (N, 2)."""
         return project_points(np.atleast_2d(points_w), self.R, self.t, self.K, self.dist if self.has_distortion else None, self.model)
 
-    def depth(self, points_w) -> np.ndarray:
+    def depth(self, points_w: ArrayLike) -> np.ndarray:
         """Camera-frame z (metres) of world points, shape (N,)."""
         return world_to_camera(np.atleast_2d(points_w), self.R, self.t)[:, 2]
 
@@ -297,7 +301,7 @@ def _extrinsics(cam):
     return R, t
 
 
-def camera_from_config(cfg) -> CameraModel:
+def camera_from_config(cfg: Any) -> CameraModel:
     """Derive the :class:`CameraModel` of a validated :class:`render.config.Config`.
 
     Raises

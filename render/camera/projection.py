@@ -22,28 +22,33 @@ orthographic    ``(X, Y)``, never distorted                   from ``(x, y, 0)``
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from .distortion import distort, undistort
-from .intrinsics import normalised_to_pixel, pixel_to_normalised
+from .intrinsics import Array, normalised_to_pixel, pixel_to_normalised
+
+if TYPE_CHECKING:
+    from numpy.typing import ArrayLike
 
 #: models whose rays all leave one centre of projection
 PERSPECTIVE = ("pinhole", "thin_lens")
 
 
-def world_to_camera(points_w, R, t) -> np.ndarray:
+def world_to_camera(points_w: ArrayLike, R: ArrayLike, t: ArrayLike) -> np.ndarray:
     """``X_c = R X_w + t`` for points of shape (N, 3) (metres)."""
     return np.asarray(points_w, float) @ np.asarray(R, float).T + np.asarray(t, float)
 
 
-def camera_to_normalised(X, Y, Z, model: str):
+def camera_to_normalised(X: Array, Y: Array, Z: Array, model: str) -> tuple[Array, Array]:
     """Undistorted normalised coordinates of camera-frame points (see the module table)."""
     if model == "orthographic":
         return X, Y
     return X / Z, Y / Z
 
 
-def project_camera(X, Y, Z, model: str, K, dist=None):
+def project_camera(X: Array, Y: Array, Z: Array, model: str, K: Array, dist: Array | None = None) -> tuple[Array, Array]:
     """Pixel ``(u, v)`` of camera-frame points through the full camera model.
 
     Parameters
@@ -62,7 +67,7 @@ def project_camera(X, Y, Z, model: str, K, dist=None):
     return normalised_to_pixel(x, y, K)
 
 
-def normalised_ray(x, y, model: str):
+def normalised_ray(x: Array, y: Array, model: str) -> tuple[tuple[Array, Array, Array], tuple[Array, Array, Array]]:
     """Chief ray of undistorted normalised coordinates, camera frame.
 
     Returns
@@ -76,7 +81,7 @@ def normalised_ray(x, y, model: str):
     return (0.0, 0.0, 0.0), (x, y, 1.0)
 
 
-def pixel_ray(u, v, model: str, K, dist=None):
+def pixel_ray(u: Array, v: Array, model: str, K: Array, dist: Array | None = None) -> tuple[tuple[Array, Array, Array], tuple[Array, Array, Array]]:
     """Chief ray of pixel positions: the inverse of :func:`project_camera` up to depth.
 
     Returns
@@ -90,7 +95,7 @@ def pixel_ray(u, v, model: str, K, dist=None):
     return normalised_ray(x, y, model)
 
 
-def project_points(points_w, R, t, K, dist=None, model: str = "pinhole") -> np.ndarray:
+def project_points(points_w: ArrayLike, R: ArrayLike, t: ArrayLike, K: ArrayLike, dist: ArrayLike | None = None, model: str = "pinhole") -> np.ndarray:
     """Project world points to pixels, as ``cv2.projectPoints`` does.
 
     Parameters
@@ -116,7 +121,7 @@ def project_points(points_w, R, t, K, dist=None, model: str = "pinhole") -> np.n
     return np.stack([u, v], axis=1)
 
 
-def pixel_rays(u, v, K, dist=None, model: str = "pinhole") -> np.ndarray:
+def pixel_rays(u: ArrayLike, v: ArrayLike, K: ArrayLike, dist: ArrayLike | None = None, model: str = "pinhole") -> np.ndarray:
     """Camera-frame chief-ray directions through pixels, shape (..., 3), z = 1.
 
     The inverse of :func:`project_points` up to depth: undistorts when

@@ -2,12 +2,17 @@
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING, Any
+
 import numpy as np
 
 from . import thin_lens
 
+if TYPE_CHECKING:
+    from .model import CameraModel
 
-def optics(cam) -> dict:
+
+def optics(cam: CameraModel) -> dict:
     """Derived optics of a :class:`~render.camera.model.CameraModel`.
 
     For a thin lens the circle of confusion is one pixel: its size on the
@@ -34,8 +39,8 @@ def optics(cam) -> dict:
     return out
 
 
-def describe(loaded) -> str:
-    """Human-readable report of a loaded config's camera."""
+def describe(loaded: Any) -> str:
+    """Human-readable report of a loaded config's camera (``loaded``: a :class:`render.config.LoadedConfig`)."""
     cam = loaded.camera
     o = optics(cam)
     K = np.asarray(o["K"])

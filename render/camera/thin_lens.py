@@ -7,20 +7,29 @@ distance. A point at depth ``z`` images to a blur circle of diameter
 pixels.
 """
 
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
 import numpy as np
 
+from .intrinsics import Array
 
-def aperture_diameter(f, N):
+if TYPE_CHECKING:
+    from numpy.typing import ArrayLike
+
+
+def aperture_diameter(f: Array, N: Array) -> Array:
     """``A = f / N`` (metres)."""
     return f / N
 
 
-def image_distance(f, s_o):
+def image_distance(f: Array, s_o: Array) -> Array:
     """``s_i = f s_o / (s_o - f)``: lens to sensor when focused at ``s_o``."""
     return f * s_o / (s_o - f)
 
 
-def blur_circle_px(z, A, fx, s_o):
+def blur_circle_px(z: ArrayLike, A: float, fx: float, s_o: float) -> np.ndarray | float:
     """Blur-circle diameter in pixels, ``A fx |1/z - 1/s_o|``.
 
     Parameters
@@ -37,17 +46,17 @@ def blur_circle_px(z, A, fx, s_o):
     return A * fx * np.abs(1.0 / np.asarray(z, float) - 1.0 / s_o)
 
 
-def blur_circle_m(z, f, N, s_o):
+def blur_circle_m(z: ArrayLike, f: float, N: float, s_o: float) -> np.ndarray | float:
     """Blur-circle diameter on the sensor, ``A s_i |1/z - 1/s_o|`` (metres)."""
     return aperture_diameter(f, N) * image_distance(f, s_o) * np.abs(1.0 / np.asarray(z, float) - 1.0 / s_o)
 
 
-def hyperfocal_distance(f, N, coc):
+def hyperfocal_distance(f: Array, N: Array, coc: Array) -> Array:
     """``H = f^2 / (N c) + f``: the focus distance whose far limit is infinity."""
     return f * f / (N * coc) + f
 
 
-def dof_limits(f, N, s_o, coc):
+def dof_limits(f: float, N: float, s_o: float, coc: float) -> tuple[float, float]:
     """Near and far limits of acceptable sharpness (metres).
 
     ``near = s (H - f) / (H + s - 2 f)``, ``far = s (H - f) / (H - s)`` (``inf``
@@ -60,7 +69,7 @@ def dof_limits(f, N, s_o, coc):
     return near, far
 
 
-def lens_ray(x, y, ax, ay, focus):
+def lens_ray(x: Array, y: Array, ax: Array, ay: Array, focus: Array) -> tuple[tuple[Array, Array, Array], tuple[Array, Array, Array]]:
     """A thin-lens ray through the aperture point ``(ax, ay)`` (metres, lens plane z = 0).
 
     It passes through the point ``focus * (x, y, 1)`` of the plane in focus

@@ -19,11 +19,15 @@ from __future__ import annotations
 import json
 import math
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from ..io.atomic import write_text
 from ..io.images import write_png
+
+if TYPE_CHECKING:
+    from numpy.typing import ArrayLike
 
 #: BOP's depth PNGs: uint16 millimetres; 0 = no depth (background or beyond 65.535 m)
 DEPTH_SCALE_MM = 1.0
@@ -32,7 +36,7 @@ MAX_DEPTH_MM = 65535
 CV_TO_GL = np.diag([1.0, -1.0, -1.0, 1.0])
 
 
-def depth_png_mm(path, z_m: np.ndarray) -> None:
+def depth_png_mm(path: str | Path, z_m: np.ndarray) -> None:
     """Write planar depth ``z_m`` (H, W; metres, +inf background) as a 16-bit PNG in millimetres.
 
     Values round to the nearest millimetre; the background and depths beyond
@@ -43,7 +47,7 @@ def depth_png_mm(path, z_m: np.ndarray) -> None:
     write_png(path, np.where(valid, mm, 0).astype(np.uint16))
 
 
-def rotation_to_quaternion(R) -> np.ndarray:
+def rotation_to_quaternion(R: ArrayLike) -> np.ndarray:
     """Unit quaternion ``(w, x, y, z)`` of a rotation matrix, ``w >= 0`` (Shepperd's method)."""
     R = np.asarray(R, float)
     tr = np.trace(R)
@@ -70,7 +74,7 @@ def _image_name(record) -> str:
     return files["png"]["path"] if "png" in files else files["exr"]["path"]
 
 
-def camera_to_world_gl(R, t) -> np.ndarray:
+def camera_to_world_gl(R: ArrayLike, t: ArrayLike) -> np.ndarray:
     """4x4 camera-to-world matrix in OpenGL camera axes from world-to-camera ``R``, ``t`` (OpenCV)."""
     R, t = np.asarray(R, float), np.asarray(t, float)
     c2w = np.eye(4)
@@ -89,7 +93,7 @@ def _intrinsics_ns(cam) -> dict:
     return out
 
 
-def transforms_json(records) -> dict:
+def transforms_json(records: list[dict]) -> dict:
     """Nerfstudio's ``transforms.json``: shared intrinsics at the top, per-frame ones where they vary."""
     intr = [_intrinsics_ns(r["camera"]) for r in records]
     shared = all(i == intr[0] for i in intr)
@@ -115,7 +119,7 @@ def _colmap_camera(cam) -> tuple:
     return "OPENCV", cam["width"], cam["height"], tuple(base + d[:4])
 
 
-def colmap_text(records) -> dict:
+def colmap_text(records: list[dict]) -> dict:
     """``cameras.txt``, ``images.txt`` and ``points3D.txt`` (text model, no 2D/3D points).
 
     One camera per distinct set of intrinsics, numbered in frame order;
@@ -143,7 +147,7 @@ def colmap_text(records) -> dict:
     }
 
 
-def scene_camera_json(records) -> dict:
+def scene_camera_json(records: list[dict]) -> dict:
     """BOP's ``scene_camera.json``: per frame index, K, world-to-camera R and t (t in mm), depth scale."""
     return {str(r["frame_index"]): {"cam_K": np.asarray(r["camera"]["K"], float).ravel().tolist(),
                                     "cam_R_w2c": np.asarray(r["camera"]["R"], float).ravel().tolist(),
@@ -163,7 +167,7 @@ def _json_text(data) -> str:
     return json.dumps(data, indent=2) + "\n"
 
 
-def write_exports(root, records) -> list[str]:
+def write_exports(root: Path, records: list[dict]) -> list[str]:
     """Write ``transforms.json``, ``colmap/*.txt`` and ``scene_camera.json`` for ``records``.
 
     Parameters

@@ -23,9 +23,13 @@ import json
 import os
 import shutil
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from ..errors import ConfigError
 from ..io.atomic import TMP_MARK, write_text
+
+if TYPE_CHECKING:
+    from .plan import DatasetPlan
 
 DATASET_FILE = "dataset.json"
 MANIFEST = "manifest.jsonl"
@@ -52,7 +56,7 @@ class DatasetFolder:
         self.manifest = self.root / MANIFEST
 
     # ------------------------------------------------------------ start
-    def check(self, plan, overwrite: bool) -> None:
+    def check(self, plan: DatasetPlan, overwrite: bool) -> None:
         """Refuse (ConfigError, nothing written) a folder made from another config, unless ``overwrite``."""
         if overwrite or not self.root.exists():
             return
@@ -70,7 +74,7 @@ class DatasetFolder:
         elif any(self.root.iterdir()):
             raise ConfigError(f"{self.root}: --out: not empty and not a dataset folder (no {DATASET_FILE}); use --overwrite to write into it")
 
-    def prepare(self, plan, overwrite: bool) -> dict:
+    def prepare(self, plan: DatasetPlan, overwrite: bool) -> dict:
         """Make the folder ready and return the finished frames (index -> manifest record).
 
         With ``overwrite`` the dataset's own files (:data:`ENTRIES`) are removed

@@ -157,7 +157,7 @@ def fingerprint(raw: dict, scene_file: Path) -> str:
     return hashlib.sha256(text.encode("utf-8")).hexdigest()
 
 
-def plan_dataset(path) -> DatasetPlan:
+def plan_dataset(path: str | Path) -> DatasetPlan:
     """Read and validate a dataset config and every one of its frames.
 
     Raises

@@ -65,7 +65,7 @@ def _bar(total: int, initial: int, name: str, quiet: bool):
     return tqdm(total=total, initial=initial, unit="frame", desc=name, file=sys.stderr, disable=quiet, dynamic_ncols=True, smoothing=0.1)
 
 
-def run_dataset(config, out, workers: int = 1, scheduler: str | None = None, overwrite: bool = False, quiet: bool = False,
+def run_dataset(config: str | Path, out: Path | None, workers: int = 1, scheduler: str | None = None, overwrite: bool = False, quiet: bool = False,
                 recycle_after: int = RECYCLE_AFTER_FRAMES, retries: int = RETRIES) -> Summary:
     """Render (the missing frames of) the dataset of ``config`` into ``out``.
 
@@ -109,7 +109,7 @@ def run_dataset(config, out, workers: int = 1, scheduler: str | None = None, ove
     todo = [i for i in range(plan.count) if i not in finished]
     bar = _bar(plan.count, len(finished), plan.name, quiet)
 
-    def on_result(record):
+    def on_result(record: dict) -> None:
         data = record.pop("data", None)
         if data is not None:
             folder.write_files(data)
@@ -118,7 +118,7 @@ def run_dataset(config, out, workers: int = 1, scheduler: str | None = None, ove
         summary.rendered += 1
         bar.update(1)
 
-    def on_failure(index, error):
+    def on_failure(index: int, error: BaseException) -> None:
         summary.failed[index] = f"{type(error).__name__}: {error}"
 
     try:

@@ -21,10 +21,16 @@ import concurrent.futures as cf
 import multiprocessing
 import os
 import signal
+from collections.abc import Callable, Iterable
 from concurrent.futures.process import BrokenProcessPool
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 from ..errors import InputError
 from .worker import frame_job
+
+if TYPE_CHECKING:
+    from .plan import DatasetPlan
 
 #: attempts after the first before a frame counts as failed
 RETRIES = 2
@@ -53,7 +59,7 @@ class _Inline:
     slots = 1
     wait = staticmethod(cf.wait)
 
-    def submit(self, fn, *args):
+    def submit(self, fn: Callable[..., Any], *args: Any) -> cf.Future:
         future = cf.Future()
         try:
             future.set_result(fn(*args))
@@ -61,7 +67,7 @@ class _Inline:
             future.set_exception(e)
         return future
 
-    def close(self):
+    def close(self) -> None:
         pass
 
 
@@ -79,15 +85,15 @@ class _Processes:
         self.pool = cf.ProcessPoolExecutor(self.workers, mp_context=multiprocessing.get_context("spawn"),
                                            initializer=_die_with_parent, max_tasks_per_child=self.recycle_after)
 
-    def submit(self, fn, *args):
+    def submit(self, fn: Callable[..., Any], *args: Any) -> cf.Future:
         return self.pool.submit(fn, *args)
 
-    def restart(self):
+    def restart(self) -> None:
         """After a worker died (a crash or the OOM killer): a fresh pool for the retries."""
         self.pool.shutdown(wait=False, cancel_futures=True)
         self._start()
 
-    def close(self):
+    def close(self) -> None:
         self.pool.shutdown(wait=False, cancel_futures=True)
 
 
@@ -106,14 +112,14 @@ class _Dask:
         self._wait = wait
         self.slots = JOBS_PER_WORKER * max(1, sum(self.client.nthreads().values()))
 
-    def wait(self, futures, return_when):
+    def wait(self, futures: Iterable[Any], return_when: str) -> Any:
         with self.client.as_current():  # distributed.wait looks for the current client
             return self._wait(list(futures), return_when=return_when)
 
-    def submit(self, fn, *args):
+    def submit(self, fn: Callable[..., Any], *args: Any) -> Any:
         return self.client.submit(fn, *args, pure=False)
 
-    def close(self):
+    def close(self) -> None:
         self.client.close()
 
 
@@ -124,7 +130,7 @@ def threads_per_worker(config_threads: int, workers: int) -> int | None:
     return max(1, (os.cpu_count() or 1) // workers)
 
 
-def make_executor(workers: int = 1, scheduler: str | None = None, recycle_after: int = RECYCLE_AFTER_FRAMES):
+def make_executor(workers: int = 1, scheduler: str | None = None, recycle_after: int = RECYCLE_AFTER_FRAMES) -> _Inline | _Processes | _Dask:
     """The executor for ``--workers`` / ``--scheduler`` (connecting to Dask before anything is written)."""
     if scheduler:
         return _Dask(scheduler)
@@ -133,7 +139,8 @@ def make_executor(workers: int = 1, scheduler: str | None = None, recycle_after:
     return _Inline()
 
 
-def run_frames(executor, plan, indices, out_root, on_result, on_failure, retries: int = RETRIES,
+def run_frames(executor: _Inline | _Processes | _Dask, plan: DatasetPlan, indices: Iterable[int], out_root: Path,
+               on_result: Callable[[dict], None], on_failure: Callable[[int, BaseException], None], retries: int = RETRIES,
                recycle_after: int = RECYCLE_AFTER_FRAMES) -> None:
     """Render ``indices`` of ``plan`` on ``executor``.
 

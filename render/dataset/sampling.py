@@ -10,11 +10,12 @@ from __future__ import annotations
 
 import copy
 import math
+from typing import Any
 
 import numpy as np
 
 from ..seeds import FrameSeeds
-from .spec import DatasetCfg, Vary, span
+from .spec import DatasetCfg, Orbit, Vary, span
 
 
 def _plain(x):
@@ -23,7 +24,7 @@ def _plain(x):
     return float(a) if a.ndim == 0 else [float(v) for v in a]
 
 
-def orbit_position(orbit, rng: np.random.Generator) -> list[float]:
+def orbit_position(orbit: Orbit, rng: np.random.Generator) -> list[float]:
     """A camera position on the orbit's spherical cap (metres, world frame).
 
     Azimuth uniform, sin(elevation) uniform (uniform area on the cap),
@@ -40,7 +41,7 @@ def orbit_position(orbit, rng: np.random.Generator) -> list[float]:
     return _plain(np.asarray(orbit.target, float) + offset)
 
 
-def draw(spec: Vary, rng: np.random.Generator):
+def draw(spec: Vary, rng: np.random.Generator) -> Any:
     """One value of a distribution (a float, a list of floats or a choice)."""
     kind = spec.kind
     if kind == "choice":

@@ -10,7 +10,12 @@ when the dataset is planned, naming the key.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 from ..errors import KeyedError
+
+if TYPE_CHECKING:
+    from ..scene.description import Scene
 
 #: object fields that only move the shape (its ``to_world``)
 TRANSFORM_FIELDS = frozenset({"position", "rotation_deg", "scale"})
@@ -23,7 +28,7 @@ def _differing(a: dict, b: dict) -> set[str]:
     return {k for k in a if a[k] != b[k]}
 
 
-def object_changes(before, after) -> dict:
+def object_changes(before: Scene, after: Scene) -> dict:
     """Objects of ``after`` that differ from ``before`` in traversable fields.
 
     Parameters

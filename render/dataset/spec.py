@@ -53,7 +53,7 @@ def _check_pair(pair, what: str):
 Span = Union[float, Annotated[list[float], Field(min_length=2, max_length=2)]]
 
 
-def span(v) -> tuple[float, float]:
+def span(v: float | list[float]) -> tuple[float, float]:
     """``(lo, hi)`` of a fixed number or a ``[lo, hi]`` pair."""
     return (v, v) if isinstance(v, float) else (v[0], v[1])
 

@@ -22,10 +22,14 @@ import tempfile
 import threading
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from ..frame import write_frame
 from .exporters import depth_png_mm
 from .plan import stem as frame_stem
+
+if TYPE_CHECKING:
+    from .plan import DatasetPlan
 
 _lock = threading.Lock()  # one render at a time per process (Dask may run several tasks in threads)
 _state = None  # the loaded scene of this process
@@ -61,7 +65,8 @@ def _sha256(path: Path) -> str:
     return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
-def frame_job(plan, index: int, out_root=None, threads=None, recycle_after=None) -> dict:
+def frame_job(plan: DatasetPlan, index: int, out_root: str | Path | None = None, threads: int | None = None,
+              recycle_after: int | None = None) -> dict:
     """Render frame ``index`` of ``plan`` and write its files.
 
     Parameters

@@ -2,15 +2,21 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from ..io.atomic import atomic_path
+
+if TYPE_CHECKING:
+    from PIL import Image
 
 #: height of the caption strip under each frame (pixels)
 CAPTION_PX = 18
 
 
-def captioned(picture: np.ndarray, text: str):
+def captioned(picture: np.ndarray, text: str) -> Image.Image:
     """A PIL image: ``picture`` (H, W, 3) uint8 with ``text`` in a black strip below."""
     from PIL import Image, ImageDraw, ImageFont
 
@@ -21,7 +27,7 @@ def captioned(picture: np.ndarray, text: str):
     return im
 
 
-def write_gif(path, pictures, captions, frame_ms: int) -> int:
+def write_gif(path: str | Path, pictures: list[np.ndarray], captions: list[str], frame_ms: int) -> int:
     """Write the frames forth and back (a seamless loop) as a GIF, atomically.
 
     Parameters

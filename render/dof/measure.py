@@ -16,8 +16,12 @@ Only the pixels of the image enter; the thin-lens formula does not.
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from numpy.typing import ArrayLike
 
 #: variance of the film's 1-pixel box filter, per axis (px^2)
 BOX_VARIANCE_PX2 = 1.0 / 12.0
@@ -26,7 +30,7 @@ BOX_VARIANCE_PX2 = 1.0 / 12.0
 MAX_RING_FRACTION = 1e-3
 
 
-def blur_diameter_px(luma: np.ndarray, centre_uv, half_px: int, source_px: float) -> float:
+def blur_diameter_px(luma: np.ndarray, centre_uv: ArrayLike, half_px: int, source_px: float) -> float:
     """Blur-circle diameter (pixels) of the disk near ``centre_uv``, or NaN.
 
     Parameters

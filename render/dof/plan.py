@@ -17,11 +17,18 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from ..camera import thin_lens
 from ..camera.model import CameraModel
+
+if TYPE_CHECKING:
+    from numpy.typing import ArrayLike
+
+    from ..config import LoadedConfig
+    from .config import DofCfg
 
 #: targets closer than this in the image (pixels, Chebyshev) cannot be measured apart
 MIN_SPACING_PX = 6.0
@@ -82,7 +89,7 @@ class Setting:
     near_m: float
     far_m: float
 
-    def predicted_blur_px(self, depth_m):
+    def predicted_blur_px(self, depth_m: ArrayLike) -> np.ndarray | float:
         """Thin-lens blur-circle diameter ``(f/N) fx |1/z - 1/s_o|`` (pixels) at ``depth_m``."""
         cam = self.camera
         return thin_lens.blur_circle_px(depth_m, cam.aperture_diameter_m, cam.fx, self.focus_distance_m)
@@ -102,12 +109,12 @@ def _candidates(dof, scene):
     return out
 
 
-def depth_m(cam: CameraModel, point_w) -> float:
+def depth_m(cam: CameraModel, point_w: ArrayLike) -> float:
     """Camera-space z (metres) of a world point."""
     return float(cam.depth(point_w)[0])
 
 
-def project_px(cam: CameraModel, point_w) -> np.ndarray:
+def project_px(cam: CameraModel, point_w: ArrayLike) -> np.ndarray:
     """Pixel ``(u, v)`` of a world point through the lens centre."""
     return cam.project(point_w)[0]
 
@@ -137,7 +144,7 @@ def _target_problem(cam, obj) -> str | None:
     return None
 
 
-def resolve_targets(loaded) -> list[Target]:
+def resolve_targets(loaded: LoadedConfig) -> list[Target]:
     """The validated targets of a loaded config with a ``[dof]`` table."""
     out = []
     for _, obj in _candidates(loaded.dof, loaded.scene):
@@ -146,7 +153,7 @@ def resolve_targets(loaded) -> list[Target]:
     return out
 
 
-def window_half_px(cam: CameraModel, targets) -> list[int]:
+def window_half_px(cam: CameraModel, targets: list[Target]) -> list[int]:
     """Half-size (pixels) of each target's square measuring window.
 
     Half the Chebyshev distance to the nearest other target's image, so that
@@ -162,7 +169,7 @@ def window_half_px(cam: CameraModel, targets) -> list[int]:
 
 
 # ------------------------------------------------------------------ checks
-def config_problems(loaded, dof) -> list[str]:
+def config_problems(loaded: LoadedConfig, dof: DofCfg) -> list[str]:
     """``key: message`` for every problem of a ``[dof]`` table (empty when fine).
 
     Parameters
@@ -233,14 +240,14 @@ def _setting(loaded, index, f_number, focus_m) -> Setting:
                    thin_lens.hyperfocal_distance(f, cam.f_number, coc_m), near, far)
 
 
-def plan_sweep(loaded) -> list[Setting]:
+def plan_sweep(loaded: LoadedConfig) -> list[Setting]:
     """The panels: focus distances down (outer loop), f-numbers across (inner loop)."""
     dof = loaded.dof
     pairs = [(s, n) for s in dof.focus_distances_m for n in dof.f_numbers]
     return [_setting(loaded, i, n, s) for i, (s, n) in enumerate(pairs)]
 
 
-def plan_focus_pull(loaded, first_index: int) -> list[Setting]:
+def plan_focus_pull(loaded: LoadedConfig, first_index: int) -> list[Setting]:
     """Frames of the focus pull: focus distances evenly spaced in 1/s (even steps of blur).
 
     Parameters

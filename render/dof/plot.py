@@ -2,14 +2,22 @@
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
+
+    from .plan import Setting
+    from .table import DofRow
 
 #: legend labels, by which tests and readers tell the curves apart
 PREDICTED = "thin lens"
 MEASURED = "measured"
 
 
-def blur_plot_figure(settings, rows, f_numbers, focus_distances_m):
+def blur_plot_figure(settings: list[Setting], rows: list[DofRow], f_numbers: list[float], focus_distances_m: list[float]) -> Figure:
     """One axes per focus distance; in each, one predicted curve and one set of markers per f-number.
 
     Parameters

@@ -12,11 +12,16 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING, Callable, Optional
 
 import numpy as np
 
 from .plan import Setting, depth_m, plan_focus_pull, plan_sweep, project_px, resolve_targets, source_diameter_px, window_half_px
 from .table import DofRow
+
+if TYPE_CHECKING:
+    from ..config import LoadedConfig
+    from .plan import Target
 
 #: output file names
 FILES = {"contact_sheet": "contact_sheet.png", "blur_vs_depth": "blur_vs_depth.png",
@@ -69,7 +74,7 @@ def _render(engine, setting: Setting, spp: int, seed: int) -> np.ndarray:
     return engine.radiance(counts, FrameSeeds(seed, setting.index).mitsuba(len(counts)))
 
 
-def measure_panel(setting: Setting, radiance: np.ndarray, targets) -> list[DofRow]:
+def measure_panel(setting: Setting, radiance: np.ndarray, targets: list[Target]) -> list[DofRow]:
     """Table rows of one panel: every target's blur measured from ``radiance``."""
     from .measure import blur_diameter_px
 
@@ -89,7 +94,7 @@ def measure_panel(setting: Setting, radiance: np.ndarray, targets) -> list[DofRo
     return rows
 
 
-def run_dof(loaded, out_dir, progress=None) -> DofResult:
+def run_dof(loaded: LoadedConfig, out_dir: str | Path, progress: Optional[Callable[[int, int], None]] = None) -> DofResult:
     """Render a depth-of-field sweep and write its pictures and table.
 
     Parameters

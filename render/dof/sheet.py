@@ -2,7 +2,16 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+from typing import TYPE_CHECKING
+
 from ..io.atomic import atomic_path
+
+if TYPE_CHECKING:
+    import numpy as np
+    from matplotlib.figure import Figure
+
+    from .plan import Setting, Target
 
 #: figure resolution: a panel is shown at its rendered size (one dot per pixel)
 DPI = 100
@@ -12,7 +21,8 @@ def far_text(far_m: float) -> str:
     return "inf" if far_m == float("inf") else f"{far_m:.2f}"
 
 
-def contact_sheet_figure(settings, pictures, f_numbers, focus_distances_m, targets):
+def contact_sheet_figure(settings: list[Setting], pictures: list[np.ndarray], f_numbers: list[float], focus_distances_m: list[float],
+                         targets: list[Target]) -> Figure:
     """Matplotlib figure of the sweep (not saved).
 
     Parameters
@@ -56,7 +66,7 @@ def contact_sheet_figure(settings, pictures, f_numbers, focus_distances_m, targe
     return fig
 
 
-def save_png(fig, path) -> None:
+def save_png(fig: Figure, path: str | Path) -> None:
     """Save a matplotlib figure as PNG, atomically."""
     with atomic_path(path) as tmp:
         fig.savefig(tmp, format="png", dpi=fig.dpi)

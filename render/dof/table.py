@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import csv
 import io
+from collections.abc import Iterable
 from dataclasses import astuple, dataclass, fields
+from pathlib import Path
 
 from ..io.atomic import write_text
 
@@ -54,7 +56,7 @@ def _cell(value) -> str:
     return format(value, ".9g") if isinstance(value, float) else str(value)
 
 
-def write_csv(path, rows) -> None:
+def write_csv(path: str | Path, rows: Iterable[DofRow]) -> None:
     """Write ``rows`` (:class:`DofRow`) with a header of :data:`COLUMNS`, atomically.
 
     Floats have 9 significant digits; ``inf`` and ``nan`` are written as such.

@@ -15,9 +15,10 @@ structure of the program (orthographic or not, distortion on or off, thin
 lens or not, motion or rolling shutter on or off) is fixed when the scene is
 loaded.
 
-Film coordinates: Mitsuba's ``sample2`` covers the film with pixel ``i``
-spanning ``[i, i+1)``; OpenCV puts the centre of pixel 0 at 0, so
-``u = sample2.x * W - 0.5``.
+Film coordinates: the film is one tile of the image (:mod:`render.engine.tiles`)
+whose top-left pixel is the opaque ``(tile_x, tile_y)``. Mitsuba's
+``sample2`` covers the film with pixel ``i`` spanning ``[i, i+1)``; OpenCV
+puts the centre of pixel 0 at 0, so ``u = tile_x + sample2.x * tile_width - 0.5``.
 """
 
 from __future__ import annotations
@@ -46,8 +47,9 @@ class OpenCVCamera(mi.Sensor):
     Structural properties (booleans, fixed for the life of the scene):
     ``orthographic``, ``thin_lens``, ``distorted``, ``timed`` (camera motion,
     rolling shutter or moving objects: each ray gets a time within the frame,
-    restricted to the current time slice, :meth:`set_slice`). Everything else is
-    set with :meth:`configure`.
+    restricted to the current time slice, :meth:`set_slice`), and the image
+    size ``image_width``, ``image_height`` (the film is one tile of it).
+    Everything else is set with :meth:`configure` and :meth:`set_tile`.
     """
 
     def __init__(self, props):
@@ -57,7 +59,10 @@ class OpenCVCamera(mi.Sensor):
         self.distorted = bool(props.get("distorted", False))
         self.timed = bool(props.get("timed", False))
         size = self.film().size()
-        self.width, self.height = int(size[0]), int(size[1])
+        self.tile_width, self.tile_height = int(size[0]), int(size[1])
+        self.width = int(props.get("image_width", self.tile_width))
+        self.height = int(props.get("image_height", self.tile_height))
+        self.set_tile(0, 0)
         self._set(fx=1.0, fy=1.0, cx=0.0, cy=0.0, skew=0.0, dist=np.zeros(8), Rc2w=np.eye(3),
                   centre=np.zeros(3), lens_radius=0.0, focus=1.0, exposure=0.0, line_time=0.0,
                   velocity=np.zeros(3), axis=np.array([0.0, 0.0, 1.0]), omega=0.0)
@@ -100,6 +105,10 @@ class OpenCVCamera(mi.Sensor):
             axis=w / omega if omega > 0 else np.array([0.0, 0.0, 1.0]), omega=omega,
         )
         self.set_slice(*row_overlap(self.height, line_time_s, exposure_s, -np.inf, np.inf))
+
+    def set_tile(self, x0: int, y0: int) -> None:
+        """Render the tile whose top-left pixel is ``(x0, y0)`` of the image (data: no recompile)."""
+        self.tile_x, self.tile_y = _opaque(x0), _opaque(y0)
 
     def set_slice(self, start_s, length_s, weight):
         """Restrict each row's ray times to its share of the current time slice.
@@ -199,17 +208,17 @@ class OpenCVCamera(mi.Sensor):
         weight : mi.Float
             In [0, 1].
         """
-        r = mi.UInt32(dr.minimum(row, self.height - 1))  # sample2.y < 1, but be safe at the edge
+        r = mi.UInt32(dr.minimum(row, self.height - 1))  # rows of a padded edge tile take the last row's times
         tau = dr.gather(mi.Float, self.slice_start, r) + fraction * dr.gather(mi.Float, self.slice_length, r)
         return tau, dr.gather(mi.Float, self.slice_weight, r)
 
     # ------------------------------------------------------------ Mitsuba API
     def sample_ray(self, time, sample1, sample2, sample3, active=True):
-        u = sample2.x * self.width - 0.5
-        v = sample2.y * self.height - 0.5
+        u = self.tile_x + sample2.x * self.tile_width - 0.5
+        v = self.tile_y + sample2.y * self.tile_height - 0.5
         tau, share = 0.0, None
         if self.timed:  # the shutter is [0, 1]: Mitsuba's time is the exposure fraction
-            tau, share = self.slice_time(dr.floor(sample2.y * self.height), time)
+            tau, share = self.slice_time(self.tile_y + dr.floor(sample2.y * self.tile_height), time)
         origin, direction = self.rays(u, v, sample3, tau)
         if mi.is_spectral:
             wavelengths, weight = self.sample_wavelengths(dr.zeros(mi.SurfaceInteraction3f), sample1, active)
@@ -234,7 +243,7 @@ class OpenCVCamera(mi.Sensor):
         return mi.ScalarBoundingBox3f(mi.ScalarPoint3f(c.x[0], c.y[0], c.z[0]))
 
     def to_string(self):
-        return f"OpenCVCamera[{self.width}x{self.height}, orthographic={self.orthographic}, thin_lens={self.thin_lens}, distorted={self.distorted}, timed={self.timed}]"
+        return f"OpenCVCamera[{self.width}x{self.height} in tiles of {self.tile_width}x{self.tile_height}, orthographic={self.orthographic}, thin_lens={self.thin_lens}, distorted={self.distorted}, timed={self.timed}]"
 
 
 def register():

@@ -26,6 +26,9 @@ class RenderCfg(Strict):
     time_slices: typed_union({"string": Literal["auto"], "number": Annotated[int, Field(ge=1, le=4096)]}, "'auto' or a whole number 1..4096") = "auto"
     #: upper bound of the "auto" slice count
     max_time_slices: Annotated[int, Field(ge=1, le=4096)] = 64
+    #: peak resident memory of the whole process (GB = 1e9 bytes); sets the tile
+    #: size (render.engine.tiles), so a fixed default: the bytes never depend on the machine
+    memory_gb: Annotated[float, Field(gt=0, le=1e6)] = 4.0
 
     @field_validator("max_depth")
     @classmethod

@@ -9,7 +9,6 @@ its ``depth`` is measured from the near-clip plane, DESIGN.md).
 
 from __future__ import annotations
 
-import math
 import time
 from pathlib import Path
 
@@ -19,29 +18,7 @@ from ..errors import EngineError, SceneError
 from . import slices
 from .kernel import KernelSpec
 from .setup import start
-
-#: samples per pass: passes are few and large, since each pass starts the
-#: sampler's stratification anew (DESIGN.md); ~2-3 s each on two cores
-SAMPLES_PER_PASS = 12_000_000
-
-
-def plan_passes(pixels: int, spp: int, exact=lambda n: True) -> list[int]:
-    """Split ``spp`` into passes of about :data:`SAMPLES_PER_PASS` samples.
-
-    One pass when it is small enough (the sampler may round its count up, as
-    it would for a plain Mitsuba render). Otherwise prefers equal passes whose
-    size the sampler takes exactly (``exact(n)``: stratified samplers round
-    some counts up), trying up to four times the minimum number of passes,
-    and else splits as evenly as possible.
-    """
-    n_min = max(1, min(spp, math.ceil(pixels * spp / SAMPLES_PER_PASS)))
-    if n_min == 1:
-        return [spp]
-    for n in range(n_min, min(spp, 4 * n_min) + 1):
-        if spp % n == 0 and exact(spp // n):
-            return [spp // n] * n
-    base, extra = divmod(spp, n_min)
-    return [base + (1 if i < extra else 0) for i in range(n_min)]
+from .tiles import tile_seed
 
 
 def _aligned(a: np.ndarray, alignment: int = 64) -> np.ndarray:
@@ -63,7 +40,7 @@ def _film(spec: KernelSpec, film_weights) -> dict:
     ``specfilm`` whose three channels are the sensor's weights ``S_c(lambda) lambda / 1 um``
     (:meth:`render.sensor.channels.Sensitivities.film_weights`).
     """
-    base = {"width": spec.width, "height": spec.height, "rfilter": {"type": "box"}}
+    base = {"width": spec.tiles.width, "height": spec.tiles.height, "rfilter": {"type": "box"}}
     if film_weights is None:
         return {"type": "hdrfilm", "pixel_format": "rgb", **base}
     wavelengths_nm, weights = film_weights
@@ -105,6 +82,8 @@ class Engine:
             "thin_lens": spec.model == "thin_lens",
             "distorted": self.distorted,
             "timed": self.timed,
+            "image_width": spec.width,
+            "image_height": spec.height,
             "shutter_open": 0.0,
             "shutter_close": 1.0 if self.timed else 0.0,
             "film": _film(spec, film_weights),
@@ -270,11 +249,13 @@ class Engine:
 
     # ------------------------------------------------------------ rendering
     def pass_counts(self, spp: int) -> list[int]:
-        """Samples per pixel of each pass, as the sampler will really take them.
+        """The one pass of ``spp`` samples per pixel, as the sampler will really take it.
 
+        Every pixel gets its whole count in one stratified pass (the image is
+        split in tiles, :mod:`render.engine.tiles`, never in samples).
         Stratified samplers round a count up to a grid they can stratify
         (multijitter: ``a * ceil(n / a)`` with ``a = floor(sqrt(n))``), so the
-        total may exceed ``spp`` slightly; the frame's JSON records it.
+        count may exceed ``spp`` slightly; the frame's JSON records it.
         """
         sampler = self.sensor.sampler()
         level = self.mi.log_level()
@@ -284,7 +265,7 @@ class Engine:
                 sampler.set_sample_count(n)
                 return int(sampler.sample_count())
 
-            counts = [taken(n) for n in plan_passes(self.width * self.height, spp, lambda n: taken(n) == n)]
+            counts = [taken(spp)]
         finally:
             self.mi.set_log_level(level)
         return counts
@@ -292,12 +273,13 @@ class Engine:
     def radiance(self, counts, seeds, progress=None) -> np.ndarray:
         """Path-traced linear radiance, float32 array (H, W, 3).
 
-        With moving objects the frame is the sum of its time slices
-        (:attr:`slice_plan`): each slice renders every pass with the objects at
-        the slice's pose and the camera's ray times restricted to the slice
-        (slice ``k`` of a pass uses :func:`slices.slice_seed`); slices
-        that no row sees are skipped. Every row thus gets at least ``spp``
-        samples within its exposure.
+        Each pass renders every tile of the image (:attr:`spec` ``.tiles``)
+        with the whole sample count, tile ``t`` of slice ``k`` seeded by
+        :func:`~render.engine.tiles.tile_seed`. With moving objects the frame
+        is the sum of its time slices (:attr:`slice_plan`): each slice renders
+        every pass with the objects at the slice's pose and the camera's ray
+        times restricted to the slice; slices that no row sees are skipped.
+        Every row thus gets at least ``spp`` samples within its exposure.
 
         Parameters
         ----------
@@ -306,28 +288,33 @@ class Engine:
         seeds : sequence of int
             One Mitsuba sampler seed per pass.
         progress : callable, optional
-            Called as ``progress(done_spp, total_spp)`` after each pass.
+            Called as ``progress(done, total)`` after each tile (counted over
+            slices and passes).
         """
         if len(seeds) < len(counts):
             raise ValueError(f"{len(counts)} passes need as many seeds (got {len(seeds)})")
         total = sum(counts)
-        plan = self.slice_plan
+        plan, tiles = self.slice_plan, self.spec.tiles
         active = [k for k in range(plan.count) if plan.active(k)]
-        acc = None
-        done = 0
+        acc = np.zeros((self.height, self.width, 3), np.float64)
+        done, renders = 0, len(active) * len(counts) * tiles.count
         try:
             for k in active:
                 if self.moving:
                     self.moving.set_time(float(plan.pose_times_s[k]))
                 self.sensor.set_slice(*slices.row_overlap(self.height, self.line_time_s, self.exposure_s, *plan.kernel_bounds(k)))
                 for n, seed in zip(counts, seeds):
-                    img = np.asarray(self.mi.render(self.scene, spp=n, seed=slices.slice_seed(seed, k)), dtype=np.float64)
-                    acc = img * n if acc is None else acc + img * n
-                    done += n
-                    if progress:
-                        progress(done // len(active), total)
+                    for t, (x0, y0) in enumerate(tiles.origins()):
+                        self.sensor.set_tile(x0, y0)
+                        img = np.asarray(self.mi.render(self.scene, spp=n, seed=tile_seed(seed, k, t)), dtype=np.float64)
+                        rows, cols, tile_rows, tile_cols = tiles.crop(x0, y0)
+                        acc[rows, cols] += img[tile_rows, tile_cols] * n
+                        done += 1
+                        if progress:
+                            progress(done, renders)
         finally:  # back to the whole frame
             self.sensor.set_slice(*slices.row_overlap(self.height, self.line_time_s, self.exposure_s, -np.inf, np.inf))
+            self.sensor.set_tile(0, 0)
         return (acc / total).astype(np.float32)
 
     def ground_truth(self) -> dict:
@@ -357,11 +344,15 @@ class Engine:
         out = {"Z": np.empty((H, W), np.float32), "distance": np.empty((H, W), np.float32),
                "normal": np.empty((H, W, 3), np.float32), "id": np.empty((H, W), np.uint32),
                "position": np.empty((H, W, 3), np.float32)}
+        # as many rows at once as a tile has pixels: ground truth stays within the memory budget
+        rows_at_once = max(1, self.spec.tiles.width * self.spec.tiles.height // W)
         for pose_time, group in groups:
             if pose_time is not None:
                 self.moving.set_time(pose_time)
-            for key, value in self._labels(group).items():
-                out[key][group] = value
+            for first in range(0, len(group), rows_at_once):
+                chunk = group[first:first + rows_at_once]
+                for key, value in self._labels(chunk).items():
+                    out[key][chunk] = value
         return out
 
     def _labels(self, rows) -> dict:

@@ -16,6 +16,13 @@ ask it. Plain Python: importing this module does not start Mitsuba.
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
+from typing import TYPE_CHECKING, Any
+
+from .tiles import TilePlan, plan_tiles
+
+if TYPE_CHECKING:
+    from ..camera.model import CameraModel
+    from ..scene.description import Scene
 
 #: dotted config keys whose value is compiled into the kernel, and why
 COMPILED_KEYS = {
@@ -27,7 +34,7 @@ COMPILED_KEYS = {
 }
 
 
-def needs_time(camera, exposure_s: float, line_time_s: float, moving: bool) -> bool:
+def needs_time(camera: CameraModel, exposure_s: float, line_time_s: float, moving: bool) -> bool:
     """Whether the camera kernel must give each ray a time within the frame.
 
     Camera motion and a rolling shutter always do; moving objects only when
@@ -44,7 +51,7 @@ def needs_time(camera, exposure_s: float, line_time_s: float, moving: bool) -> b
     return bool(camera.has_motion or line_time_s > 0 or (moving and exposure_s > 0))
 
 
-def moving_objects(scene) -> tuple[int, ...]:
+def moving_objects(scene: Scene | None) -> tuple[int, ...]:
     """Instance ids (1-based) of the objects of a scene description that have a velocity."""
     if scene is None:  # a Mitsuba XML scene: nothing moves
         return ()
@@ -78,6 +85,9 @@ class KernelSpec:
         Rays carry a time within the frame (:func:`needs_time`).
     moving : tuple of int
         Instance ids of the objects with a velocity (rendered in time slices).
+    tiles : render.engine.tiles.TilePlan
+        The film is one tile of this size (from the image size, ``render.spp``
+        and ``render.memory_gb`` only).
     """
 
     width: int
@@ -91,9 +101,10 @@ class KernelSpec:
     distorted: bool
     timed: bool
     moving: tuple
+    tiles: TilePlan
 
     @classmethod
-    def of(cls, loaded) -> "KernelSpec":
+    def of(cls, loaded: Any) -> "KernelSpec":
         """The spec of one frame (a :class:`render.config.LoadedConfig`)."""
         cfg, cam = loaded.cfg, loaded.camera
         moving = moving_objects(loaded.scene)
@@ -105,6 +116,7 @@ class KernelSpec:
             distorted=cam.has_distortion,
             timed=needs_time(cam, loaded.exposure_s, loaded.line_time_s, bool(moving)),
             moving=moving,
+            tiles=plan_tiles(cam.width, cam.height, cfg.render.spp, cfg.render.memory_gb),
         )
 
     def covering(self, other: "KernelSpec") -> "KernelSpec":
@@ -115,13 +127,13 @@ class KernelSpec:
         ValueError
             When a compiled value (size, model, variant, ...) differs.
         """
-        fixed = [f for f in ("width", "height", "model", "variant", "sampler", "max_depth", "spectral_film", "sensitivities", "moving")
+        fixed = [f for f in ("width", "height", "model", "variant", "sampler", "max_depth", "spectral_film", "sensitivities", "moving", "tiles")
                  if getattr(self, f) != getattr(other, f)]
         if fixed:
             raise ValueError(f"{fixed[0]} differs ({getattr(self, fixed[0])!r} vs {getattr(other, fixed[0])!r}): it is compiled into the kernel")
         return replace(self, distorted=self.distorted or other.distorted, timed=self.timed or other.timed)
 
-    def admits(self, camera, exposure_s: float, line_time_s: float) -> str | None:
+    def admits(self, camera: CameraModel, exposure_s: float, line_time_s: float) -> str | None:
         """Why this kernel cannot render ``camera`` with that shutter (``None`` if it can)."""
         if (camera.width, camera.height) != (self.width, self.height):
             return "the image size is part of the compiled kernel: load a new Engine to change it"

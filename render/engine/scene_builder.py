@@ -8,11 +8,16 @@ merge shapes that share a BSDF: ground truth needs them apart.
 from __future__ import annotations
 
 import xml.etree.ElementTree as ET
+from pathlib import Path
+from typing import TYPE_CHECKING
 
 import mitsuba as mi
 import numpy as np
 
 from ..errors import SceneError
+
+if TYPE_CHECKING:
+    from ..scene.description import Object, Scene
 
 
 def shape_key(instance_id: int) -> str:
@@ -39,7 +44,7 @@ def _local_scale(obj) -> np.ndarray:
     return np.ones(3)
 
 
-def object_to_world(obj, time_s: float = 0.0) -> np.ndarray:
+def object_to_world(obj: Object, time_s: float = 0.0) -> np.ndarray:
     """4x4 matrix from Mitsuba's unit shape to the world for ``obj`` at ``time_s``."""
     local = np.diag(np.r_[_local_scale(obj), 1.0])
     return obj.to_world(time_s) @ local
@@ -121,7 +126,7 @@ def _shape(obj):
     return {"type": kind}
 
 
-def build_dict(scene) -> dict:
+def build_dict(scene: Scene) -> dict:
     """Mitsuba dict (without sensor and integrator) for our scene description."""
     d = {"type": "scene"}
     for i, obj in enumerate(scene.objects, start=1):
@@ -162,7 +167,7 @@ def _any_up(light):
     return up.tolist()
 
 
-def xml_without_sensor(path) -> tuple[str, list[str]]:
+def xml_without_sensor(path: str | Path) -> tuple[str, list[str]]:
     """A Mitsuba XML scene with its sensors and integrators removed.
 
     Top-level shapes get ids ``obj1..objN`` in file order (instance ids), so

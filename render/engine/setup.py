@@ -12,6 +12,7 @@ import glob
 import importlib
 import os
 import re
+from types import ModuleType
 
 from ..errors import EngineError
 
@@ -31,7 +32,7 @@ def find_llvm() -> str | None:
     return best[1] if best else None
 
 
-def start(variant: str = "llvm_ad_rgb", threads: int = 0):
+def start(variant: str = "llvm_ad_rgb", threads: int = 0) -> ModuleType:
     """Import mitsuba with a usable LLVM, set the variant and the thread count.
 
     Parameters

@@ -21,10 +21,16 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from ..camera.projection import project_camera
+
+if TYPE_CHECKING:
+    from numpy.typing import ArrayLike
+
+    from ..camera.model import CameraModel
 
 #: image motion (pixels) of any moving object within one slice that the
 #: automatic slice count aims for: the pose error is then about half of it
@@ -48,7 +54,7 @@ def row_windows(height: int, line_time_s: float, exposure_s: float) -> tuple[np.
     return start, start + exposure_s
 
 
-def row_overlap(height: int, line_time_s: float, exposure_s: float, t0: float, t1: float):
+def row_overlap(height: int, line_time_s: float, exposure_s: float, t0: float, t1: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """What each row gathers of the time slice ``[t0, t1)`` (bounds may be +-inf).
 
     Returns
@@ -70,7 +76,7 @@ def row_overlap(height: int, line_time_s: float, exposure_s: float, t0: float, t
     return lo, length, length / exposure_s
 
 
-def image_speed_px_per_s(points_w, velocity_mps, duration_s: float, cam) -> float:
+def image_speed_px_per_s(points_w: ArrayLike, velocity_mps: ArrayLike, duration_s: float, cam: CameraModel) -> float:
     """Fastest image motion (pixels per second) of points moving at one velocity.
 
     The points (e.g. the corners of an object's bounding box) move at
@@ -166,7 +172,7 @@ class SlicePlan:
         """Whether any row gathers light in slice ``k``."""
         return bool(np.any(self.weights[k] > 0))
 
-    def label_groups(self, label_times_s) -> list[tuple[float, np.ndarray]]:
+    def label_groups(self, label_times_s: ArrayLike) -> list[tuple[float, np.ndarray]]:
         """Group rows for ground truth: ``(pose time, row indices)`` per non-empty slice.
 
         Each row is labelled at ``label_times_s[row]`` (the middle of its
@@ -202,9 +208,3 @@ def plan_slices(height: int, line_time_s: float, exposure_s: float, count: int, 
             plan.pose_times_s[k] = float(np.sum(w * (start + length / 2)) / np.sum(w))
     return plan
 
-
-def slice_seed(pass_seed: int, k: int) -> int:
-    """Sampler seed of slice ``k`` of a render pass: slice 0 keeps the pass's own seed."""
-    if k == 0:
-        return int(pass_seed)
-    return int(np.random.SeedSequence([int(pass_seed), k]).generate_state(1, np.uint32)[0])

@@ -5,6 +5,7 @@ from __future__ import annotations
 import contextlib
 import os
 import tempfile
+from collections.abc import Iterator
 from pathlib import Path
 
 TMP_MARK = ".tmp-"
@@ -21,7 +22,7 @@ _MODE = _file_mode()
 
 
 @contextlib.contextmanager
-def atomic_path(path):
+def atomic_path(path: str | Path) -> Iterator[Path]:
     """Yield a temporary path next to ``path``; rename it over ``path`` on success.
 
     The temporary name keeps the suffix (some writers choose the format from
@@ -42,7 +43,7 @@ def atomic_path(path):
         raise
 
 
-def write_bytes(path, data: bytes) -> None:
+def write_bytes(path: str | Path, data: bytes) -> None:
     """Write ``data`` to ``path`` atomically (fsync before the rename)."""
     with atomic_path(path) as tmp:
         with open(tmp, "wb") as f:
@@ -51,5 +52,5 @@ def write_bytes(path, data: bytes) -> None:
             os.fsync(f.fileno())
 
 
-def write_text(path, text: str) -> None:
+def write_text(path: str | Path, text: str) -> None:
     write_bytes(path, text.encode("utf-8"))

@@ -9,11 +9,16 @@ AsShotNeutral.
 from __future__ import annotations
 
 from fractions import Fraction
+from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import tifffile
 
 from .atomic import atomic_path
+
+if TYPE_CHECKING:
+    from numpy.typing import ArrayLike
 
 # TIFF/EP and DNG tag ids (DNG specification 1.4) and TIFF data types
 CFA_REPEAT_PATTERN_DIM = 33421
@@ -44,8 +49,8 @@ def _rationals(values) -> tuple[int, ...]:
     return tuple(out)
 
 
-def write_dng(path, mosaic: np.ndarray, pattern: str, black_level_dn: int, white_level_dn: int,
-              xyz_to_camera, as_shot_neutral, camera_model: str = "render camera simulator") -> None:
+def write_dng(path: str | Path, mosaic: np.ndarray, pattern: str, black_level_dn: int, white_level_dn: int,
+              xyz_to_camera: ArrayLike, as_shot_neutral: ArrayLike, camera_model: str = "render camera simulator") -> None:
     """Write the raw mosaic as a DNG, atomically.
 
     Parameters

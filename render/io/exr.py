@@ -2,13 +2,15 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import OpenEXR
 
 from .atomic import atomic_path
 
 
-def write_exr(path, channels: dict) -> None:
+def write_exr(path: str | Path, channels: dict) -> None:
     """Write named single-channel images to one scanline EXR, atomically.
 
     Parameters

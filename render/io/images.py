@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import tifffile
 from PIL import Image
@@ -9,7 +11,7 @@ from PIL import Image
 from .atomic import atomic_path
 
 
-def write_png(path, image: np.ndarray) -> None:
+def write_png(path: str | Path, image: np.ndarray) -> None:
     """Write a uint8 (H, W[, 3]) or uint16 (H, W) array as PNG."""
     image = np.ascontiguousarray(image)
     if image.dtype == np.uint16 and image.ndim == 2:
@@ -22,7 +24,7 @@ def write_png(path, image: np.ndarray) -> None:
         pil.save(tmp, format="PNG")
 
 
-def write_tiff(path, image: np.ndarray, description: str | None = None) -> None:
+def write_tiff(path: str | Path, image: np.ndarray, description: str | None = None) -> None:
     """Write an array as an uncompressed TIFF (e.g. the uint16 raw mosaic)."""
     with atomic_path(path) as tmp:
         tifffile.imwrite(tmp, np.ascontiguousarray(image), description=description, metadata=None)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+from pathlib import Path
 
 import numpy as np
 
@@ -25,5 +26,5 @@ def _plain(x):
     return x
 
 
-def write_json(path, data: dict) -> None:
+def write_json(path: str | Path, data: dict) -> None:
     write_text(path, json.dumps(_plain(data), indent=2, sort_keys=False) + "\n")

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..sensor.channels import camera_response
+from ..sensor.channels import Channels, Sensitivities, camera_response
 
 _FIT_NM = np.arange(380.0, 781.0)
 _cache: dict = {}
@@ -39,7 +39,7 @@ def _patches():
     return np.array(refl) * d65[None, :], d65, np.array(xyz) @ _srgb_from_xyz().T
 
 
-def fit_correction(sens) -> np.ndarray:
+def fit_correction(sens: Sensitivities) -> np.ndarray:
     """The 3x3 matrix ``M`` with ``sRGB = M @ (camera / camera_white)`` for spectral curves ``sens``."""
     key = (sens.name, sens.wavelengths_nm.tobytes(), sens.curves.tobytes())
     if key not in _cache:
@@ -53,14 +53,14 @@ def fit_correction(sens) -> np.ndarray:
     return _cache[key]
 
 
-def correction_matrix(channels) -> np.ndarray:
+def correction_matrix(channels: Channels) -> np.ndarray:
     """Camera-to-sRGB matrix of a :class:`render.sensor.channels.Channels` (identity for RGB)."""
     if not channels.spectral:
         return np.eye(3)
     return fit_correction(channels.sensitivities)
 
 
-def xyz_to_camera(channels, ccm: np.ndarray) -> np.ndarray:
+def xyz_to_camera(channels: Channels, ccm: np.ndarray) -> np.ndarray:
     """DNG ColorMatrix1 (calibration illuminant D65): XYZ to raw camera RGB.
 
     ``diag(camera_white) @ inv(ccm) @ XYZ_to_sRGB``, scaled so that the D65

@@ -11,6 +11,8 @@
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from ..sensor import cfa
@@ -18,8 +20,13 @@ from .colour import correction_matrix, xyz_to_camera
 from .demosaic import demosaic
 from .white_balance import gains
 
+if TYPE_CHECKING:
+    from ..sensor.channels import Channels
+    from ..sensor.model import SensorFrame
+    from .config import IspCfg
 
-def develop(frame, isp, channels) -> tuple[np.ndarray, dict]:
+
+def develop(frame: SensorFrame, isp: IspCfg, channels: Channels) -> tuple[np.ndarray, dict]:
     """Develop a :class:`render.sensor.model.SensorFrame`.
 
     Parameters

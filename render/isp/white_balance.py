@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
 
 from ..sensor import cfa
 
 
-def gains(mosaic: np.ndarray, pattern: str, mode) -> np.ndarray:
+def gains(mosaic: np.ndarray, pattern: str, mode: str | Sequence[float]) -> np.ndarray:
     """The (3,) gains of ``[isp] white_balance``.
 
     Parameters

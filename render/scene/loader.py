@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import copy
 import re
+from collections.abc import Sequence
 from pathlib import Path
 
 from pydantic import ValidationError
@@ -72,7 +73,7 @@ def _override_key(key: str, touched: dict[int, str]) -> str:
     return join_key("scene.objects", key)
 
 
-def load_scene(path, overrides=None, overrides_file=None) -> Scene:
+def load_scene(path: str | Path, overrides: dict | None = None, overrides_file: str | Path | None = None) -> Scene:
     """Load ``path`` (our TOML format) into a validated :class:`Scene`.
 
     Relative file names inside (meshes, textures, environment maps) are
@@ -117,7 +118,7 @@ def load_scene(path, overrides=None, overrides_file=None) -> Scene:
             raise ConfigError([f"{source}: {_override_key(key, touched)}: {message}" for key, message in validation_items(e)])
     scene.path = str(path)
 
-    def origin(index, field):
+    def origin(index: int, field: str) -> tuple[Path, str]:
         """File and key prefix that an object's field came from."""
         name = touched.get(index)
         if name is not None and field in overrides[name]:
@@ -127,7 +128,7 @@ def load_scene(path, overrides=None, overrides_file=None) -> Scene:
     base = path.parent
     problems = []
 
-    def check(file: str, where, key: str, suffixes=None) -> str:
+    def check(file: str, where: str | Path, key: str, suffixes: Sequence[str] | None = None) -> str:
         """The resolved file name; a problem line when it is not a readable file of the right kind."""
         file = _resolve(base, file)
         problem = file_problem(Path(file))

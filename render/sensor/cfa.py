@@ -8,6 +8,8 @@ exactly as :func:`colour_demosaicing.masks_CFA_Bayer` lays it out.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
 
 PATTERNS = ("RGGB", "BGGR", "GRBG", "GBRG")
@@ -48,7 +50,7 @@ def channel_means(mosaic_image: np.ndarray, pattern: str) -> np.ndarray:
     return np.divide(sums, counts, out=np.zeros(3), where=counts > 0)
 
 
-def scale_channels(mosaic_image: np.ndarray, pattern: str, gains) -> np.ndarray:
+def scale_channels(mosaic_image: np.ndarray, pattern: str, gains: Sequence[float] | np.ndarray) -> np.ndarray:
     """Multiply each colour's pixels by its gain (in place for float arrays), returned."""
     if pattern == "none":
         return mosaic_image

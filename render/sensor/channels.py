@@ -30,6 +30,7 @@ import csv
 import functools
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -235,8 +236,8 @@ def rgb_channels() -> Channels:
     return Channels(False, q, 1.0, q / q.max())
 
 
-def channels_for(cfg) -> Channels:
-    """The :class:`Channels` of a validated config (``cfg.sensor`` set)."""
+def channels_for(cfg: Any) -> Channels:
+    """The :class:`Channels` of a validated config (a :class:`render.config.Config`, ``cfg.sensor`` set)."""
     if cfg.render.variant != "llvm_ad_spectral":
         return rgb_channels()
     hc = H_PLANCK * C_LIGHT

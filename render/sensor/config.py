@@ -3,12 +3,15 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated, Literal, Optional
+from typing import TYPE_CHECKING, Annotated, Literal, Optional
 
 from pydantic import Field
 
 from ..errors import KeyedError
 from ..validation import FileName, NonNegFloat, PositiveFloat, Strict, typed_union
+
+if TYPE_CHECKING:
+    from ..camera.model import CameraModel
 
 
 class VignettingCfg(Strict):
@@ -52,7 +55,7 @@ class SensorCfg(Strict):
     rolling_shutter: RollingShutterCfg = RollingShutterCfg()
 
 
-def sensor_problems(s: Optional[SensorCfg], camera, variant: str, dng: bool, base: Path) -> list[str]:
+def sensor_problems(s: Optional[SensorCfg], camera: CameraModel, variant: str, dng: bool, base: Path) -> list[str]:
     """``key: message`` for every sensor setting that single keys cannot check.
 
     Parameters

@@ -2,13 +2,18 @@
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
+
+if TYPE_CHECKING:
+    from .config import SensorCfg
 
 #: the longest exposure "auto" chooses (seconds), for scenes that are (nearly) black
 AUTO_EXPOSURE_MAX_S = 30.0
 
 
-def auto_exposure(electron_rate: np.ndarray, sensor) -> tuple[float, dict]:
+def auto_exposure(electron_rate: np.ndarray, sensor: SensorCfg) -> tuple[float, dict]:
     """Exposure that puts the ``auto_exposure_percentile`` of the electrons at ``auto_exposure_fraction`` of full well.
 
     The electrons are the noise-free signal: photoelectrons without the PRNU

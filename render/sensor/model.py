@@ -23,6 +23,7 @@ from the ``rng`` passed in (the frame's :meth:`render.seeds.FrameSeeds.noise_rng
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -30,6 +31,10 @@ from . import cfa, photometry
 from .channels import CHANNEL_NAMES, Channels, rgb_channels
 from .exposure import auto_exposure
 from .noise import fixed_pattern
+
+if TYPE_CHECKING:
+    from ..camera.model import CameraModel
+    from .config import SensorCfg
 
 #: mean photoelectrons are capped here before the Poisson draw (far above any
 #: full well; keeps a non-finite or absurd radiance from breaking the draw)
@@ -62,13 +67,13 @@ class SensorFrame:
     metadata: dict = field(default_factory=dict)
 
 
-def white_level(sensor) -> int:
+def white_level(sensor: SensorCfg) -> int:
     """DN of a full well: ``round(black + K full_well)``, at most ``2^bits - 1``."""
     full_scale = (1 << sensor.bit_depth) - 1
     return int(min(full_scale, round(sensor.black_level_dn + sensor.system_gain_dn_per_e * sensor.full_well_e)))
 
 
-def photon_rates(radiance: np.ndarray, cam, sensor, channels: Channels) -> tuple[np.ndarray, np.ndarray, float, str]:
+def photon_rates(radiance: np.ndarray, cam: CameraModel, sensor: SensorCfg, channels: Channels) -> tuple[np.ndarray, np.ndarray, float, str]:
     """Mean photons per second reaching every pixel through its filter.
 
     Parameters
@@ -102,7 +107,7 @@ def photon_rates(radiance: np.ndarray, cam, sensor, channels: Channels) -> tuple
     return rate, channel_rate, N, source
 
 
-def expose(photon_rate: np.ndarray, exposure_s: float, sensor, rng: np.random.Generator) -> np.ndarray:
+def expose(photon_rate: np.ndarray, exposure_s: float, sensor: SensorCfg, rng: np.random.Generator) -> np.ndarray:
     """Electrons to DN: one exposure of the mosaic, noise and ADC included.
 
     Parameters
@@ -143,7 +148,7 @@ def expose(photon_rate: np.ndarray, exposure_s: float, sensor, rng: np.random.Ge
     return dn.astype(np.uint16)
 
 
-def simulate(radiance: np.ndarray, cam, sensor, rng: np.random.Generator, channels: Channels | None = None) -> SensorFrame:
+def simulate(radiance: np.ndarray, cam: CameraModel, sensor: SensorCfg, rng: np.random.Generator, channels: Channels | None = None) -> SensorFrame:
     """The whole sensor stage for one frame.
 
     Parameters

@@ -11,8 +11,12 @@ same pattern. Temporal noise (shot, dark current, read) is drawn in
 from __future__ import annotations
 
 import functools
+from typing import TYPE_CHECKING
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from .config import SensorCfg
 
 #: keeps the pattern's seed sequence apart from every frame's [seed, frame_index]
 FPN_TAG = 0x46504E  # "FPN"
@@ -27,7 +31,7 @@ def _standard_patterns(fpn_seed: int, height: int, width: int) -> tuple[np.ndarr
     return gain, offset
 
 
-def fixed_pattern(sensor, height: int, width: int) -> tuple[np.ndarray, np.ndarray]:
+def fixed_pattern(sensor: SensorCfg, height: int, width: int) -> tuple[np.ndarray, np.ndarray]:
     """PRNU gain and DSNU offset of every pixel.
 
     Parameters

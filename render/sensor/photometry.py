@@ -24,18 +24,25 @@ telecentric lens: every chief ray is parallel to the axis, ``theta = 0``.
 from __future__ import annotations
 
 import math
+from collections.abc import Iterable
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from ..camera import thin_lens
 from ..camera.intrinsics import pixel_to_normalised
 
+if TYPE_CHECKING:
+    from numpy.typing import ArrayLike
+
+    from ..camera.model import CameraModel
+
 #: f-number for the photometry of a pinhole or orthographic camera when
 #: ``[sensor] f_number`` is not given (a pinhole has no aperture to speak of)
 DEFAULT_F_NUMBER = 2.8
 
 
-def photometric_f_number(cam, sensor) -> tuple[float, str]:
+def photometric_f_number(cam: CameraModel, sensor: Any) -> tuple[float, str]:
     """The f-number ``N`` of the camera equation and where it came from.
 
     A thin lens uses its working (image-space) f-number ``N_w = N s_i / f``:
@@ -68,7 +75,7 @@ def irradiance_per_radiance(f_number: float, transmittance: float) -> float:
     return math.pi * transmittance / (4.0 * f_number * f_number)
 
 
-def cos4(cam) -> np.ndarray:
+def cos4(cam: CameraModel) -> np.ndarray:
     """Natural vignetting ``cos^4(theta)`` of every pixel, float32 (H, W).
 
     ``theta`` from ``(x, y, 1) = K^-1 (u, v, 1)``: ``cos^2 = 1 / (1 + x^2 + y^2)``.
@@ -82,7 +89,7 @@ def cos4(cam) -> np.ndarray:
     return (c2 * c2).astype(np.float32)
 
 
-def radial_coordinate(cam) -> np.ndarray:
+def radial_coordinate(cam: CameraModel) -> np.ndarray:
     """``r`` of the optical-vignetting polynomial, float64 (H, W).
 
     Distance from the principal point in pixels divided by half the image
@@ -95,7 +102,7 @@ def radial_coordinate(cam) -> np.ndarray:
     return np.hypot(du[None, :], dv[:, None]) / (0.5 * math.hypot(W, H))
 
 
-def polynomial(r, coefficients) -> np.ndarray:
+def polynomial(r: ArrayLike, coefficients: Iterable[float]) -> np.ndarray:
     """``1 + a1 r^2 + a2 r^4 + ...`` for ``coefficients = [a1, a2, ...]``."""
     r2 = np.asarray(r, float) ** 2
     out = np.ones_like(r2)
@@ -106,9 +113,10 @@ def polynomial(r, coefficients) -> np.ndarray:
     return out
 
 
-def relative_illumination(cam, vignetting) -> np.ndarray:
+def relative_illumination(cam: CameraModel, vignetting: Any) -> np.ndarray:
     """Irradiance relative to the on-axis value, float32 (H, W).
 
+    ``vignetting`` is a :class:`render.sensor.config.VignettingCfg`:
     ``cos^4(theta)`` when ``vignetting.natural`` times the optical-vignetting
     polynomial ``vignetting.relative_illumination`` (empty = 1).
     """
@@ -118,7 +126,7 @@ def relative_illumination(cam, vignetting) -> np.ndarray:
     return out
 
 
-def polynomial_minimum(cam, coefficients) -> tuple[float, float]:
+def polynomial_minimum(cam: CameraModel, coefficients: Iterable[float]) -> tuple[float, float]:
     """Smallest value of the polynomial over the pixel centres and the ``r`` where it occurs."""
     r = radial_coordinate(cam)
     p = polynomial(r, coefficients)

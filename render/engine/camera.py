@@ -26,10 +26,12 @@ from __future__ import annotations
 import drjit as dr
 import mitsuba as mi
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ..camera.distortion import undistort
 from ..camera.extrinsics import camera_centre
 from ..camera.intrinsics import pixel_to_normalised
+from ..camera.model import CameraModel
 from ..camera.projection import normalised_ray
 from ..camera.thin_lens import lens_ray
 from .slices import row_overlap
@@ -82,7 +84,7 @@ class OpenCVCamera(mi.Sensor):
         self.axis = mi.Vector3f(*(_opaque(v) for v in axis))
         self.omega = _opaque(omega)
 
-    def configure(self, cam, exposure_s: float = 0.0, line_time_s: float = 0.0):
+    def configure(self, cam: CameraModel, exposure_s: float = 0.0, line_time_s: float = 0.0) -> None:
         """Set every tunable from a :class:`render.camera.model.CameraModel`.
 
         Parameters
@@ -110,7 +112,7 @@ class OpenCVCamera(mi.Sensor):
         """Render the tile whose top-left pixel is ``(x0, y0)`` of the image (data: no recompile)."""
         self.tile_x, self.tile_y = _opaque(x0), _opaque(y0)
 
-    def set_slice(self, start_s, length_s, weight):
+    def set_slice(self, start_s: ArrayLike, length_s: ArrayLike, weight: ArrayLike) -> None:
         """Restrict each row's ray times to its share of the current time slice.
 
         Moving objects are rendered in slices (:mod:`render.engine.slices`,
@@ -146,13 +148,13 @@ class OpenCVCamera(mi.Sensor):
             w = w * c + dr.cross(k, w) * s + k * (dr.dot(k, w) * (1.0 - c))
         return w
 
-    def centre_at(self, tau):
+    def centre_at(self, tau: mi.Float | float) -> mi.Point3f:
         """World position of the camera centre at time ``tau`` (seconds)."""
         if self.timed:
             return self.centre + self.velocity * tau
         return self.centre
 
-    def rays(self, u, v, aperture, tau):
+    def rays(self, u: mi.Float, v: mi.Float, aperture: mi.Point2f | None, tau: mi.Float | float) -> tuple[mi.Point3f, mi.Vector3f]:
         """World-space rays through OpenCV pixel coordinates.
 
         Parameters
@@ -183,15 +185,15 @@ class OpenCVCamera(mi.Sensor):
         direction = dr.normalize(self._to_world(d_c, tau))
         return mi.Point3f(origin), direction
 
-    def forward_axis(self, tau):
+    def forward_axis(self, tau: mi.Float | float) -> mi.Vector3f:
         """World direction of the optical axis (+z) at time ``tau``."""
         return self._to_world(mi.Vector3f(0.0, 0.0, 1.0), tau)
 
-    def row_time(self, row, fraction):
+    def row_time(self, row: mi.Float, fraction: mi.Float | float) -> mi.Float:
         """Time of a ray in ``row`` at ``fraction`` (0..1) of that row's exposure."""
         return row * self.line_time + fraction * self.exposure
 
-    def slice_time(self, row, fraction):
+    def slice_time(self, row: mi.Float, fraction: mi.Float) -> tuple[mi.Float, mi.Float]:
         """Time and weight of a ray in ``row`` within the current time slice (:meth:`set_slice`).
 
         The ray's time is uniform (``fraction`` in 0..1) over the overlap of
@@ -213,7 +215,8 @@ class OpenCVCamera(mi.Sensor):
         return tau, dr.gather(mi.Float, self.slice_weight, r)
 
     # ------------------------------------------------------------ Mitsuba API
-    def sample_ray(self, time, sample1, sample2, sample3, active=True):
+    def sample_ray(self, time: mi.Float, sample1: mi.Float, sample2: mi.Point2f, sample3: mi.Point2f,
+                   active: mi.Bool | bool = True) -> tuple[mi.Ray3f, mi.Spectrum]:
         u = self.tile_x + sample2.x * self.tile_width - 0.5
         v = self.tile_y + sample2.y * self.tile_height - 0.5
         tau, share = 0.0, None
@@ -232,20 +235,21 @@ class OpenCVCamera(mi.Sensor):
             ray.maxt = dr.select(share > 0.0, ray.maxt, 0.0)
         return ray, weight
 
-    def sample_ray_differential(self, time, sample1, sample2, sample3, active=True):
+    def sample_ray_differential(self, time: mi.Float, sample1: mi.Float, sample2: mi.Point2f, sample3: mi.Point2f,
+                                active: mi.Bool | bool = True) -> tuple[mi.RayDifferential3f, mi.Spectrum]:
         ray, weight = self.sample_ray(time, sample1, sample2, sample3, active)
         return mi.RayDifferential3f(ray), weight
 
-    def bbox(self):
+    def bbox(self) -> mi.ScalarBoundingBox3f:
         # the scene's bounds include its sensors: directional and environment
         # lights size their bounding sphere from them
         c = self.centre
         return mi.ScalarBoundingBox3f(mi.ScalarPoint3f(c.x[0], c.y[0], c.z[0]))
 
-    def to_string(self):
+    def to_string(self) -> str:
         return f"OpenCVCamera[{self.width}x{self.height} in tiles of {self.tile_width}x{self.tile_height}, orthographic={self.orthographic}, thin_lens={self.thin_lens}, distorted={self.distorted}, timed={self.timed}]"
 
 
-def register():
+def register() -> None:
     """Register the plugin with Mitsuba (once per variant)."""
     mi.register_sensor(PLUGIN, lambda props: OpenCVCamera(props))

@@ -10,10 +10,12 @@ its ``depth`` is measured from the near-clip plane, DESIGN.md).
 from __future__ import annotations
 
 import time
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import numpy as np
 
+from ..camera.model import CameraModel
 from ..errors import EngineError, SceneError
 from . import slices
 from .kernel import KernelSpec
@@ -161,7 +163,7 @@ class Engine:
         return table
 
     # ------------------------------------------------------------ camera
-    def set_camera(self, cam, exposure_s: float = 0.0, line_time_s: float = 0.0):
+    def set_camera(self, cam: CameraModel, exposure_s: float = 0.0, line_time_s: float = 0.0) -> None:
         """Change the camera without recompiling (same size and structure)."""
         problem = self.spec.admits(cam, exposure_s, line_time_s)
         if problem:
@@ -193,7 +195,7 @@ class Engine:
                 "slice_bounds_s": plan.bounds_s.tolist()}
 
     # ------------------------------------------------------------ objects
-    def set_objects(self, objects) -> None:
+    def set_objects(self, objects: dict) -> None:
         """Re-pose and recolour objects through ``mi.traverse`` (data only: no recompile).
 
         Parameters
@@ -261,7 +263,7 @@ class Engine:
         level = self.mi.log_level()
         self.mi.set_log_level(self.mi.LogLevel.Error)  # the rounding is reported in the JSON instead
         try:
-            def taken(n):
+            def taken(n: int) -> int:
                 sampler.set_sample_count(n)
                 return int(sampler.sample_count())
 
@@ -270,7 +272,7 @@ class Engine:
             self.mi.set_log_level(level)
         return counts
 
-    def radiance(self, counts, seeds, progress=None) -> np.ndarray:
+    def radiance(self, counts: Sequence[int], seeds: Sequence[int], progress: Callable[[int, int], None] | None = None) -> np.ndarray:
         """Path-traced linear radiance, float32 array (H, W, 3).
 
         Each pass renders every tile of the image (:attr:`spec` ``.tiles``)
@@ -378,7 +380,7 @@ class Engine:
         dr.eval(z, dist, normal, rid, pos)
         shape = (len(rows), W)
 
-        def vec(x):
+        def vec(x: mi.Vector3f) -> np.ndarray:
             return np.stack([np.asarray(x.x), np.asarray(x.y), np.asarray(x.z)], axis=-1).astype(np.float32).reshape(*shape, 3)
 
         rid_np = np.asarray(rid, dtype=np.int64)

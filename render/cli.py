@@ -27,6 +27,16 @@ class _Parser(argparse.ArgumentParser):
         raise InputError(f"{self.prog}: {message} (see --help)")
 
 
+def _spp(text: str) -> int | str:
+    """``--spp``: a whole number or ``auto`` (the config's validation checks the range)."""
+    if text == "auto":
+        return text
+    try:
+        return int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a whole number or 'auto' (got {text!r})")
+
+
 def _build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="render", description="A physically based camera simulator on Mitsuba 3.")
     sub = p.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
@@ -41,7 +51,7 @@ def _build_parser() -> argparse.ArgumentParser:
 
     sp = sub.add_parser("image", help="render one frame", description="Render one frame: EXR (radiance and ground truth), PNG, raw TIFF/DNG and JSON metadata.")
     common(sp)
-    sp.add_argument("--spp", type=int, metavar="N", help="samples per pixel (overrides render.spp)")
+    sp.add_argument("--spp", type=_spp, metavar="N", help="samples per pixel, or 'auto' (overrides render.spp)")
     sp.add_argument("--seed", type=int, metavar="N", help="root seed (overrides seed)")
 
     sp = sub.add_parser("check", help="validate a config and print the derived optics",
@@ -77,7 +87,7 @@ def cmd_image(args: argparse.Namespace) -> int:
         overrides["seed"] = args.seed
     loaded = load_config(args.config, overrides)
     out = _out_dir(args, loaded)
-    bar = _progress(args.quiet, loaded.cfg.render.spp)
+    bar = _progress(args.quiet)
     try:
         frame = render_frame(loaded, progress=bar.update if bar else None)
     finally:
@@ -94,28 +104,34 @@ def cmd_image(args: argparse.Namespace) -> int:
 
 
 class _Bar:
-    """A tqdm bar over the tiles of a frame, shown only when there are several."""
+    """A tqdm bar over the tiles of a render, shown only when there are several.
 
-    def __init__(self, total):
-        self.total, self.bar, self.last = total, None, 0
+    ``spp = "auto"`` renders in rounds: each round starts a bar of its own.
+    """
+
+    def __init__(self) -> None:
+        self.bar, self.last = None, 0
 
     def update(self, done: int, total: int) -> None:
+        if self.bar is not None and (total != self.bar.total or done < self.last):
+            self.close()
         if self.bar is None:
             if done >= total:
                 return
             from tqdm import tqdm
 
-            self.bar = tqdm(total=total, unit="tile", desc="render", file=sys.stderr, leave=False)
+            self.bar, self.last = tqdm(total=total, unit="tile", desc="render", file=sys.stderr, leave=False), 0
         self.bar.update(done - self.last)
         self.last = done
 
     def close(self) -> None:
         if self.bar is not None:
             self.bar.close()
+            self.bar = None
 
 
-def _progress(quiet, total):
-    return None if quiet else _Bar(total)
+def _progress(quiet: bool) -> _Bar | None:
+    return None if quiet else _Bar()
 
 
 def cmd_check(args: argparse.Namespace) -> int:

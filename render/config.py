@@ -172,9 +172,11 @@ def validate_frame(path: Path, raw: dict, values: Optional[dict] = None) -> Load
         lines.append(f"{path}: scene.objects: overrides need a scene in our TOML format, not Mitsuba XML")
     if camera is not None:
         try:
-            plan_tiles(camera.width, camera.height, cfg.render.spp, cfg.render.memory_gb)
+            plan_tiles(camera.width, camera.height, cfg.render.largest_pass_spp, cfg.render.memory_gb)
         except KeyedError as e:
             lines.append(f"{path}: {e.key}: {e.message}")
+    if cfg.outputs.mc_error and cfg.render.spp != "auto":
+        lines.append(f"{path}: outputs.mc_error: the Monte Carlo error is estimated from the passes of render.spp = 'auto' (got spp = {cfg.render.spp})")
     if (cfg.sensor is not None or cfg.outputs.dng) and camera is not None:
         problems = sensor_problems(cfg.sensor, camera, cfg.render.variant, cfg.outputs.dng, path.parent)
         lines.extend(f"{path}: {m}" for m in problems)

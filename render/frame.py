@@ -48,6 +48,8 @@ class Frame:
         Which files :func:`write_frame` writes.
     sensor : render.sensor.model.SensorFrame or None
         The read-out exposure (black and white levels, CFA) for the DNG.
+    mc_error : ndarray (H, W, 3) float32 or None
+        Per-pixel Monte Carlo standard error of ``radiance`` (``render.spp = "auto"``).
     timings_s : dict of float
         Seconds per stage (not written into any file).
     """
@@ -60,6 +62,7 @@ class Frame:
     metadata: dict
     outputs: object
     sensor: object = None
+    mc_error: Optional[np.ndarray] = None
     timings_s: dict = field(default_factory=dict)
 
 
@@ -125,8 +128,16 @@ class FramePipeline:
             engine.set_camera(cam, loaded.exposure_s, loaded.line_time_s)
 
         t0 = time.perf_counter()
-        passes = engine.pass_counts(cfg.render.spp)
-        radiance = engine.radiance(passes, seeds.mitsuba(len(passes)), progress)
+        mc_error = None
+        if cfg.render.spp == "auto":
+            from .auto_spp import render_auto
+
+            radiance, mc_error, sampling = render_auto(engine, loaded, seeds, progress)
+        else:
+            passes = engine.pass_counts(cfg.render.spp)
+            radiance = engine.radiance(passes, seeds.mitsuba(len(passes)), progress)
+            sampling = {"spp_used": sum(passes), "passes": passes, "pass_seeds": seeds.mitsuba(len(passes)),
+                        "mc_noise_ratio_achieved": None, "mc_coverage_achieved": None}
         timings["render"] = time.perf_counter() - t0
         t0 = time.perf_counter()
         gt = engine.ground_truth()
@@ -138,9 +149,9 @@ class FramePipeline:
             "seed": cfg.seed,
             "frame_index": frame_index,
             "frame_seed": seeds.frame_seed,
-            "render": {"spp": sum(passes), "spp_requested": cfg.render.spp, "passes": passes, "pass_seeds": seeds.mitsuba(len(passes)),
+            "render": {"spp": sampling["spp_used"], "spp_requested": cfg.render.spp, **sampling,
                        "max_depth": cfg.render.max_depth, "variant": cfg.render.variant,
-                       "sampler": cfg.render.sampler, "threads": cfg.render.threads,
+                       "sampler": cfg.render.sampler, "threads": cfg.render.threads, "threads_used": engine.threads_used,
                        "memory_gb": cfg.render.memory_gb,
                        "tiles": {"size": [engine.spec.tiles.width, engine.spec.tiles.height], "count": engine.spec.tiles.count},
                        **engine.slice_metadata()},
@@ -157,7 +168,7 @@ class FramePipeline:
         if auto_info is not None:
             meta["sensor"]["auto_exposure"] = auto_info
         timings["sensor_isp"] = time.perf_counter() - t0
-        return Frame(name=loaded.name, radiance=radiance, ground_truth=gt, image=image,
+        return Frame(name=loaded.name, radiance=radiance, ground_truth=gt, image=image, mc_error=mc_error,
                      raw=sensor_frame.raw if sensor_frame is not None else None, metadata=meta,
                      outputs=cfg.outputs, sensor=sensor_frame, timings_s=timings)
 
@@ -242,6 +253,8 @@ def write_frame(frame: Frame, folder: str | Path, stem: Optional[str] = None) ->
         ch = {"R": radiance[..., 0], "G": radiance[..., 1], "B": radiance[..., 2], "Z": gt["Z"],
               "distance.T": gt["distance"], "normal.X": gt["normal"][..., 0], "normal.Y": gt["normal"][..., 1],
               "normal.Z": gt["normal"][..., 2], "mask.ID": gt["id"]}
+        if outputs.mc_error and frame.mc_error is not None:
+            ch.update({f"mc_error.{c}": frame.mc_error[..., i] for i, c in enumerate("RGB")})
         files["exr"] = out_dir / f"{stem}.exr"
         write_exr(files["exr"], ch)
     if outputs.png:

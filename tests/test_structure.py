@@ -28,7 +28,7 @@ LAYERS = [
     {"isp"},
     {"scene"},
     {"engine"},
-    {"config", "frame"},
+    {"config", "frame", "auto_spp"},
     {"dof", "dataset"},
     {"api", "cli", "__init__"},
 ]

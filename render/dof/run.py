@@ -21,6 +21,7 @@ from .table import DofRow
 
 if TYPE_CHECKING:
     from ..config import LoadedConfig
+    from ..engine.core import Engine
     from .plan import Target
 
 #: output file names
@@ -66,12 +67,18 @@ class DofResult:
     timings_s: dict = field(default_factory=dict)
 
 
-def _render(engine, setting: Setting, spp: int, seed: int) -> np.ndarray:
+def _render(engine: Engine, loaded: LoadedConfig, setting: Setting, spp: int | str) -> np.ndarray:
+    """Radiance of one lens setting: ``spp`` samples per pixel, or as many as ``"auto"`` needs."""
     from ..seeds import FrameSeeds
 
     engine.set_camera(setting.camera)
+    seeds = FrameSeeds(loaded.cfg.seed, setting.index)
+    if spp == "auto":
+        from ..auto_spp import render_auto
+
+        return render_auto(engine, loaded.with_camera(setting.camera), seeds)[0]
     counts = engine.pass_counts(spp)
-    return engine.radiance(counts, FrameSeeds(seed, setting.index).mitsuba(len(counts)))
+    return engine.radiance(counts, seeds.mitsuba(len(counts)))
 
 
 def measure_panel(setting: Setting, radiance: np.ndarray, targets: list[Target]) -> list[DofRow]:
@@ -131,7 +138,7 @@ def run_dof(loaded: LoadedConfig, out_dir: str | Path, progress: Optional[Callab
     t0 = time.perf_counter()
     radiance, rows = [], []
     for k, s in enumerate(settings):
-        radiance.append(_render(engine, s, loaded.cfg.render.spp, loaded.cfg.seed))
+        radiance.append(_render(engine, loaded, s, loaded.cfg.render.spp))
         rows.extend(measure_panel(s, radiance[-1], targets))
         if progress:
             progress(k + 1, total)
@@ -139,7 +146,7 @@ def run_dof(loaded: LoadedConfig, out_dir: str | Path, progress: Optional[Callab
     t0 = time.perf_counter()
     pull_pictures = []
     for k, s in enumerate(pull):
-        pull_pictures.append(display_rgb8(_render(engine, s, dof.gif_spp, loaded.cfg.seed), peak))
+        pull_pictures.append(display_rgb8(_render(engine, loaded, s, dof.gif_spp), peak))
         if progress:
             progress(len(settings) + k + 1, total)
     timings["render_focus_pull"] = time.perf_counter() - t0

@@ -10,7 +10,7 @@ its ``depth`` is measured from the near-clip plane, DESIGN.md).
 from __future__ import annotations
 
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 
 import numpy as np
@@ -163,6 +163,13 @@ class Engine:
         return table
 
     # ------------------------------------------------------------ camera
+    @property
+    def threads_used(self) -> int:
+        """Dr.Jit's worker threads (the thread pool this process renders with)."""
+        import drjit as dr
+
+        return int(dr.thread_count())
+
     def set_camera(self, cam: CameraModel, exposure_s: float = 0.0, line_time_s: float = 0.0) -> None:
         """Change the camera without recompiling (same size and structure)."""
         problem = self.spec.admits(cam, exposure_s, line_time_s)
@@ -272,16 +279,17 @@ class Engine:
             self.mi.set_log_level(level)
         return counts
 
-    def radiance(self, counts: Sequence[int], seeds: Sequence[int], progress: Callable[[int, int], None] | None = None) -> np.ndarray:
-        """Path-traced linear radiance, float32 array (H, W, 3).
+    def passes(self, counts: Sequence[int], seeds: Sequence[int],
+               progress: Callable[[int, int], None] | None = None) -> Iterator[np.ndarray]:
+        """Path-traced linear radiance of each pass, float64 arrays (H, W, 3), one at a time.
 
-        Each pass renders every tile of the image (:attr:`spec` ``.tiles``)
-        with the whole sample count, tile ``t`` of slice ``k`` seeded by
-        :func:`~render.engine.tiles.tile_seed`. With moving objects the frame
-        is the sum of its time slices (:attr:`slice_plan`): each slice renders
-        every pass with the objects at the slice's pose and the camera's ray
-        times restricted to the slice; slices that no row sees are skipped.
-        Every row thus gets at least ``spp`` samples within its exposure.
+        A pass renders every tile of the image (:attr:`spec` ``.tiles``) with
+        its whole sample count, tile ``t`` of slice ``k`` seeded by
+        :func:`~render.engine.tiles.tile_seed` from the pass's seed. With
+        moving objects a pass is the sum of its time slices
+        (:attr:`slice_plan`): each slice poses the objects and restricts the
+        camera's ray times to the slice; slices that no row sees are skipped,
+        so every row gets the pass's samples within its exposure.
 
         Parameters
         ----------
@@ -291,33 +299,63 @@ class Engine:
             One Mitsuba sampler seed per pass.
         progress : callable, optional
             Called as ``progress(done, total)`` after each tile (counted over
-            slices and passes).
+            passes and slices).
         """
         if len(seeds) < len(counts):
             raise ValueError(f"{len(counts)} passes need as many seeds (got {len(seeds)})")
-        total = sum(counts)
         plan, tiles = self.slice_plan, self.spec.tiles
         active = [k for k in range(plan.count) if plan.active(k)]
-        acc = np.zeros((self.height, self.width, 3), np.float64)
         done, renders = 0, len(active) * len(counts) * tiles.count
         try:
-            for k in active:
-                if self.moving:
-                    self.moving.set_time(float(plan.pose_times_s[k]))
-                self.sensor.set_slice(*slices.row_overlap(self.height, self.line_time_s, self.exposure_s, *plan.kernel_bounds(k)))
-                for n, seed in zip(counts, seeds):
+            for n, seed in zip(counts, seeds):
+                acc = np.zeros((self.height, self.width, 3), np.float64)
+                for k in active:
+                    if self.moving:
+                        self.moving.set_time(float(plan.pose_times_s[k]))
+                    self.sensor.set_slice(*slices.row_overlap(self.height, self.line_time_s, self.exposure_s, *plan.kernel_bounds(k)))
                     for t, (x0, y0) in enumerate(tiles.origins()):
                         self.sensor.set_tile(x0, y0)
                         img = np.asarray(self.mi.render(self.scene, spp=n, seed=tile_seed(seed, k, t)), dtype=np.float64)
                         rows, cols, tile_rows, tile_cols = tiles.crop(x0, y0)
-                        acc[rows, cols] += img[tile_rows, tile_cols] * n
+                        acc[rows, cols] += img[tile_rows, tile_cols]
                         done += 1
                         if progress:
                             progress(done, renders)
+                yield acc
         finally:  # back to the whole frame
             self.sensor.set_slice(*slices.row_overlap(self.height, self.line_time_s, self.exposure_s, -np.inf, np.inf))
             self.sensor.set_tile(0, 0)
-        return (acc / total).astype(np.float32)
+
+    def radiance(self, counts: Sequence[int], seeds: Sequence[int], progress: Callable[[int, int], None] | None = None) -> np.ndarray:
+        """Path-traced linear radiance, float32 (H, W, 3): the passes (:meth:`passes`) weighted by their samples."""
+        acc = None
+        for n, img in zip(counts, self.passes(counts, seeds, progress)):
+            acc = img * n if acc is None else acc + img * n
+        return (acc / sum(counts)).astype(np.float32)
+
+    def radiance_and_error(self, n: int, passes: int, seeds: Sequence[int],
+                           progress: Callable[[int, int], None] | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Radiance of ``passes`` equal passes of ``n`` spp and its Monte Carlo standard error.
+
+        Each pass is stratified on its own (:meth:`passes`), and the passes
+        are independent, so the standard error of their mean is
+        ``sqrt(s^2 / passes)`` with ``s^2`` the sample variance of the pass
+        images at each pixel (unbiased for any sampler within a pass).
+
+        Returns
+        -------
+        mean, std_error : ndarray (H, W, 3) float32
+            Radiance units (W m^-2 sr^-1 per channel band).
+        """
+        if passes < 2:
+            raise ValueError(f"a standard error needs at least 2 passes (got {passes})")
+        total = squares = None
+        for img in self.passes([n] * passes, seeds, progress):
+            total = img.copy() if total is None else total + img
+            squares = img * img if squares is None else squares + img * img
+        mean = total / passes
+        var = np.maximum(squares / passes - mean * mean, 0.0) * passes / (passes - 1)
+        return mean.astype(np.float32), np.sqrt(var / passes).astype(np.float32)
 
     def ground_truth(self) -> dict:
         """Exact labels at the pixel centres, from the chief rays (lens centre).

@@ -86,7 +86,7 @@ class KernelSpec:
     moving : tuple of int
         Instance ids of the objects with a velocity (rendered in time slices).
     tiles : render.engine.tiles.TilePlan
-        The film is one tile of this size (from the image size, ``render.spp``
+        The film is one tile of this size (from the image size, the largest pass's spp
         and ``render.memory_gb`` only).
     """
 
@@ -116,7 +116,7 @@ class KernelSpec:
             distorted=cam.has_distortion,
             timed=needs_time(cam, loaded.exposure_s, loaded.line_time_s, bool(moving)),
             moving=moving,
-            tiles=plan_tiles(cam.width, cam.height, cfg.render.spp, cfg.render.memory_gb),
+            tiles=plan_tiles(cam.width, cam.height, cfg.render.largest_pass_spp, cfg.render.memory_gb),
         )
 
     def covering(self, other: "KernelSpec") -> "KernelSpec":

@@ -11,3 +11,5 @@ class OutputsCfg(Strict):
     raw: bool = True
     dng: bool = False
     metadata: bool = True
+    #: EXR channels mc_error.R/.G/.B: the Monte Carlo standard error (radiance units; needs render.spp = "auto")
+    mc_error: bool = False

@@ -73,6 +73,17 @@ def white_level(sensor: SensorCfg) -> int:
     return int(min(full_scale, round(sensor.black_level_dn + sensor.system_gain_dn_per_e * sensor.full_well_e)))
 
 
+def temporal_variance_e(signal_e: np.ndarray, exposure_s: float, sensor: SensorCfg) -> np.ndarray:
+    """Variance (electrons^2) of the temporal noise of pixels whose mean photoelectrons are ``signal_e``.
+
+    Shot noise of the signal and of the dark current (Poisson), read noise
+    and the ADC's quantisation ``1 / (12 K^2)`` (EMVA 1288's linear model); the
+    fixed pattern (PRNU, DSNU) is not temporal.
+    """
+    K = sensor.system_gain_dn_per_e
+    return np.asarray(signal_e, np.float64) + sensor.dark_current_e_per_s * exposure_s + sensor.read_noise_e ** 2 + 1.0 / (12.0 * K * K)
+
+
 def photon_rates(radiance: np.ndarray, cam: CameraModel, sensor: SensorCfg, channels: Channels) -> tuple[np.ndarray, np.ndarray, float, str]:
     """Mean photons per second reaching every pixel through its filter.
 

@@ -45,3 +45,31 @@ def read_exr(path) -> dict:
 
     with OpenEXR.File(str(path), separate_channels=True) as f:
         return {name: np.array(ch.pixels) for name, ch in f.channels().items()}
+
+
+#: the smallest valid frame config (as a dict: error lines name it ``<dict>``)
+MINIMAL_CONFIG = {"scene": {"file": str(ROOT / "scenes" / "flat_field.toml")},
+                  "camera": {"width": 64, "height": 48, "fx": 60.0, "position": [0.0, 0.0, 0.0], "look_at": [0.0, 0.0, 1.0]}}
+
+
+def config_problems(values: dict, base: dict | None = None) -> list[tuple[str, str]]:
+    """``(dotted key, message)`` of every line ``load_config`` refuses ``base`` with ``values`` set; [] if it loads.
+
+    ``values`` maps dotted keys to values (``{"sensor.bit_depth": 17}``), set on a
+    copy of ``base`` (default :data:`MINIMAL_CONFIG`) as the CLI's overrides are.
+    """
+    import copy
+
+    from render.api import DICT_SOURCE, load_config
+    from render.errors import ConfigError
+
+    try:
+        load_config(copy.deepcopy(base or MINIMAL_CONFIG), values)
+    except ConfigError as e:
+        out = []
+        for line in e.lines:
+            assert line.startswith(f"{DICT_SOURCE}: "), line
+            key, _, message = line[len(DICT_SOURCE) + 2:].partition(": ")
+            out.append((key, message))
+        return out
+    return []

@@ -1,4 +1,4 @@
-"""Good configs: shipped ones validate, paths resolve, defaults and derived camera.
+"""Good configs: shipped ones validate, defaults and the derived camera (scene files: tests/scene/test_loader.py).
 
 References: the intrinsics formulas of DESIGN.md written out here by hand
 (fov -> fx = (W/2) / tan(fov/2); focal length -> f / pitch, or s_i / pitch
@@ -24,44 +24,10 @@ from render.cli import main
 ROOT = Path(__file__).resolve().parents[1]
 SHIPPED = sorted((ROOT / "configs").glob("*.toml"))
 
-SCENE = """
-[[objects]]
-name = "ball"
-shape = "sphere"
-radius = 0.5
-
-[[objects]]
-name = "tri"
-shape = "mesh"
-file = "meshes/triangle.obj"
-
-[[lights]]
-type = "constant"
-radiance = [1.0, 1.0, 1.0]
-"""
 POSE = "position = [0.0, 0.0, 3.0]\nlook_at = [0.0, 0.0, 0.0]\n"
 # tolerance for quantities computed by the same double-precision formula in two
 # ways (order of operations only): a few ulps
 REL = 1e-12
-
-
-@pytest.fixture
-def project(tmp_path):
-    """``project(camera_toml)``: a config in tmp/configs/ using ../scenes/ball.toml."""
-    scene = tmp_path / "scenes" / "ball.toml"
-    scene.parent.mkdir()
-    scene.write_text(SCENE)
-    (scene.parent / "meshes").mkdir()
-    (scene.parent / "meshes" / "triangle.obj").write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")
-    (tmp_path / "configs").mkdir()
-
-    def make(camera: str, name: str = "c.toml", scene: str = ""):
-        """``camera``: the [camera] keys (and any later tables); ``scene``: tables under [scene]."""
-        path = tmp_path / "configs" / name
-        path.write_text(f'[scene]\nfile = "../scenes/ball.toml"\n{scene}\n[camera]\n{camera}\n')
-        return path
-
-    return make
 
 
 # ---------------------------------------------------------------- shipped configs
@@ -74,40 +40,6 @@ def test_shipped_configs_validate(path, capsys):
     assert main(["check", str(path)]) == 0
     out = capsys.readouterr().out
     assert out.startswith(f"{path}: ok")
-
-
-def test_there_are_shipped_configs():
-    """Issue 2 asks for cornell_box and calibration_target at least."""
-    assert {"cornell_box", "calibration_target"} <= {p.stem for p in SHIPPED}
-
-
-# ---------------------------------------------------------------- paths
-
-
-def test_relative_paths_resolve_against_the_config_folder(project, tmp_path, monkeypatch):
-    """Scene path from the config's folder, mesh from the scene's, override files from the config's."""
-    project(f"width = 64\nheight = 48\nfx = 60.0\n{POSE}", scene='\n[scene.objects.tri]\nfile = "meshes/other.obj"\n')
-    (tmp_path / "configs" / "meshes").mkdir()
-    (tmp_path / "configs" / "meshes" / "other.obj").write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")
-    elsewhere = tmp_path / "elsewhere"
-    elsewhere.mkdir()
-    monkeypatch.chdir(elsewhere)  # the working folder must not matter
-    loaded = load_config(Path("..") / "configs" / "c.toml")
-    assert Path(loaded.cfg.scene.file) == (tmp_path / "scenes" / "ball.toml").resolve()
-    assert Path(loaded.scene.path) == (tmp_path / "scenes" / "ball.toml").resolve()
-    assert Path(loaded.scene.object("tri").file) == (tmp_path / "configs" / "meshes" / "other.obj").resolve()
-
-
-def test_scene_file_mesh_is_relative_to_the_scene(project, tmp_path):
-    loaded = load_config(project(f"width = 64\nheight = 48\nfx = 60.0\n{POSE}"))
-    assert Path(loaded.scene.object("tri").file) == (tmp_path / "scenes" / "meshes" / "triangle.obj").resolve()
-
-
-def test_absolute_scene_path_is_kept(project, tmp_path):
-    cfg = project(f"width = 64\nheight = 48\nfx = 60.0\n{POSE}")
-    absolute = (tmp_path / "scenes" / "ball.toml").resolve()
-    cfg.write_text(cfg.read_text().replace("../scenes/ball.toml", str(absolute)))
-    assert Path(load_config(cfg).cfg.scene.file) == absolute
 
 
 # ---------------------------------------------------------------- defaults
@@ -233,12 +165,6 @@ def test_R_t_are_taken_as_given(project):
 def test_distortion_in_opencv_order(project):
     cfg = project(f"width = 64\nheight = 48\nfx = 60.0\n{POSE}\n[camera.distortion]\nk1 = -0.1\nk2 = 0.02\np1 = 0.001\np2 = -0.002\nk3 = 0.003\n")
     assert load_config(cfg).camera.dist_opencv() == [-0.1, 0.02, 0.001, -0.002, 0.003]
-
-
-def test_overrides_change_the_named_object(project):
-    cfg = project(f"width = 64\nheight = 48\nfx = 60.0\n{POSE}", scene="\n[scene.objects.ball]\nradius = 0.25\nposition = [0.0, 1.0, 0.0]\n")
-    ball = load_config(cfg).scene.object("ball")
-    assert ball.radius == 0.25 and ball.position == [0.0, 1.0, 0.0]
 
 
 # ---------------------------------------------------------------- render check

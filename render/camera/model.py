@@ -233,7 +233,7 @@ def _intrinsics(cam, sensor, f, s_o):
     else:
         if "metres_per_pixel" in groups:
             raise KeyedError("camera.metres_per_pixel", "only for the orthographic model")
-        if not groups and cam.model == "thin_lens" and cam.focal_length_mm is not None:
+        if not groups and cam.model == "thin_lens" and (cam.focal_length_mm is not None or f is not None):
             groups = ["focal_length_mm"]
         one_set = "give exactly one set of intrinsics: fx [fy cx cy skew], focal_length_mm + sensor_width_mm, or fov_deg"
         if not groups:

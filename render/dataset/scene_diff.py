@@ -1,6 +1,6 @@
 """Which object changes between frames a loaded scene can take without reloading.
 
-Through ``mi.traverse`` a frame may re-pose an object (``position``,
+The engine says what is data (:mod:`render.engine.kernel`): through ``mi.traverse`` a frame may re-pose an object (``position``,
 ``rotation_deg``, ``scale``), change its area emitter's ``radiance`` and the
 RGB colour of a diffuse or plastic material: data only, the compiled kernels
 stay. Anything else (shape, size, mesh file, material type, textures, adding
@@ -12,15 +12,12 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
+from ..engine.kernel import POSE_FIELDS, RECOLOURABLE_MATERIALS
 from ..errors import KeyedError
 
 if TYPE_CHECKING:
     from ..scene.description import Scene
 
-#: object fields that only move the shape (its ``to_world``)
-TRANSFORM_FIELDS = frozenset({"position", "rotation_deg", "scale"})
-#: material types whose RGB colour is a traversable parameter
-COLOURED = frozenset({"diffuse", "plastic"})
 RELOAD = "cannot change between frames without reloading the scene"
 
 
@@ -53,15 +50,15 @@ def object_changes(before: Scene, after: Scene) -> dict:
         changed = _differing(da, db)
         if "emitter" in changed and (a.emitter is None) != (b.emitter is None):
             raise KeyedError(f"scene.objects.{b.name}.emitter", f"{RELOAD} (an emitter cannot be added or removed)")
-        other = sorted(changed - TRANSFORM_FIELDS - {"emitter"})
+        other = sorted(changed - POSE_FIELDS - {"emitter"})
         if other:
             raise KeyedError(f"scene.objects.{b.name}.{other[0]}", f"{RELOAD} (only position, rotation_deg, scale, emitter radiance and RGB material colours can)")
-        if changed & TRANSFORM_FIELDS and any(a.velocity_mps):
+        if changed & POSE_FIELDS and any(a.velocity_mps):
             raise KeyedError(f"scene.objects.{b.name}.position", "a moving object (velocity_mps) is posed by its motion: it cannot also be posed per frame")
         ma, mb = before.material_of(a), after.material_of(b)
         mat_changed = _differing(ma.model_dump(), mb.model_dump())
         if mat_changed:
-            colour_only = (mat_changed == {"color"} and mb.type in COLOURED and b.shape != "chessboard"
+            colour_only = (mat_changed == {"color"} and mb.type in RECOLOURABLE_MATERIALS and b.shape != "chessboard"
                            and isinstance(ma.color, list) and isinstance(mb.color, list))
             if not colour_only:
                 raise KeyedError(f"scene.objects.{b.name}.material", f"{RELOAD} (only the RGB colour of a diffuse or plastic material can)")

@@ -18,7 +18,7 @@ import numpy as np
 from ..camera.model import CameraModel
 from ..errors import EngineError, SceneError
 from . import slices
-from .kernel import KernelSpec
+from .kernel import RECOLOURABLE_MATERIALS, KernelSpec
 from .setup import start
 from .tiles import tile_seed
 
@@ -232,7 +232,7 @@ class Engine:
                 self._pose_mesh(params, key, iid, matrix @ np.linalg.inv(object_to_world(self._loaded_scene.objects[iid - 1])))
             if obj.emitter is not None:
                 params[f"{key}.emitter.radiance.value"] = mi.Color3f(*obj.emitter.radiance)
-            if isinstance(material.color, list) and material.type in ("diffuse", "plastic"):
+            if isinstance(material.color, list) and material.type in RECOLOURABLE_MATERIALS:
                 inner = "brdf_0." if material.two_sided else ""
                 name = "reflectance" if material.type == "diffuse" else "diffuse_reflectance"
                 params[f"{key}.bsdf.{inner}{name}.value"] = mi.Color3f(*material.color)

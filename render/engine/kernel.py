@@ -34,6 +34,14 @@ COMPILED_KEYS = {
 }
 
 
+#: object fields a loaded scene re-poses through ``mi.traverse`` (the shape's
+#: ``to_world`` or a mesh's vertices): data, never a recompile
+POSE_FIELDS = frozenset({"position", "rotation_deg", "scale"})
+#: material types whose RGB colour is a traversable parameter (with the area
+#: emitter's radiance, the only other per-object data)
+RECOLOURABLE_MATERIALS = frozenset({"diffuse", "plastic"})
+
+
 def needs_time(camera: CameraModel, exposure_s: float, line_time_s: float, moving: bool) -> bool:
     """Whether the camera kernel must give each ray a time within the frame.
 

@@ -49,8 +49,9 @@ def test_distort_matches_opencv(name):
     x, y = rng.uniform(-0.8, 0.8, (2, 2000))
     xd, yd = distort(x, y, k)
     xr, yr = cv_distort(x, y, k)
-    assert np.abs(xd - xr).max() < NORMALISED_TOL
-    assert np.abs(yd - yr).max() < NORMALISED_TOL
+    err = max(np.abs(xd - xr).max(), np.abs(yd - yr).max())
+    print(f"{name}: largest difference from cv2.projectPoints {err:.2e} (normalised; limit {NORMALISED_TOL:g})")
+    assert err < NORMALISED_TOL
 
 
 def _image_grid(K, width, height, step=8.0):
@@ -73,15 +74,17 @@ def test_undistort_inverts_distort_over_the_image(name):
     # round trip through OpenCV's forward model, in pixels
     x2, y2 = cv_distort(x, y, k)
     err_px = np.hypot((x2 - xd) * K[0, 0], (y2 - yd) * K[1, 1])
-    assert err_px.max() < PIXEL_TOL
     # OpenCV's own inverse (fixed-point iteration, so many iterations: it
     # contracts by roughly |1 - J| per step, J the distortion's Jacobian)
     pts = np.stack([u, v], axis=1).reshape(-1, 1, 2)
     crit = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 500, 1e-14)
     ref = cv2.undistortPoints(pts, K, np.asarray(k, float), criteria=crit)[:, 0, :]
+    cv_err = max(np.abs(x - ref[:, 0]).max(), np.abs(y - ref[:, 1]).max())
+    print(f"{name}: round trip {err_px.max():.2e} px (limit {PIXEL_TOL:g}); "
+          f"from cv2.undistortPoints {cv_err:.2e} normalised (limit 1e-9)")
+    assert err_px.max() < PIXEL_TOL
     # OpenCV stops at its criterion: 1e-9 in normalised units is ~5e-7 px
-    assert np.abs(x - ref[:, 0]).max() < 1e-9
-    assert np.abs(y - ref[:, 1]).max() < 1e-9
+    assert cv_err < 1e-9
 
 
 def test_project_points_matches_opencv():
@@ -91,13 +94,15 @@ def test_project_points_matches_opencv():
     R, _ = cv2.Rodrigues(rvec)
     t = np.array([0.2, -0.1, 3.5])
     pts = rng.uniform(-1.0, 1.0, (500, 3))
-    for k in COEFFICIENT_SETS.values():
-        ours = project_points(pts, R, t, K, k)
+    errors = {}
+    for name, k in COEFFICIENT_SETS.items():
         ref, _ = cv2.projectPoints(pts, rvec, t, K, np.asarray(k, float))
-        assert np.abs(ours - ref[:, 0, :]).max() < PIXEL_TOL
-    ours = project_points(pts, R, t, K)
+        errors[name] = np.abs(project_points(pts, R, t, K, k) - ref[:, 0, :]).max()
     ref, _ = cv2.projectPoints(pts, rvec, t, K, None)
-    assert np.abs(ours - ref[:, 0, :]).max() < PIXEL_TOL
+    errors["no distortion"] = np.abs(project_points(pts, R, t, K) - ref[:, 0, :]).max()
+    print(f"largest difference from cv2.projectPoints {max(errors.values()):.2e} px (limit {PIXEL_TOL:g}):",
+          {n: f"{e:.1e}" for n, e in errors.items()})
+    assert max(errors.values()) < PIXEL_TOL
 
 
 def test_project_points_honours_skew():
@@ -122,7 +127,10 @@ def test_project_points_honours_skew():
     xd, yd = ndc[:, 0, 0], ndc[:, 0, 1]
     expected = np.stack([K[0, 0] * xd + skew * yd + K[0, 2], K[1, 1] * yd + K[1, 2]], axis=1)
     ours = project_points(pts, R, t, K, k)
-    assert np.abs(ours - expected).max() < PIXEL_TOL
+    err = np.abs(ours - expected).max()
+    print(f"skew {skew}: largest difference from the explicit formula {err:.2e} px (limit {PIXEL_TOL:g}); "
+          f"skew moves the points by up to {np.abs(with_skew[:, 0, 0] - expected[:, 0]).max():.1f} px")
+    assert err < PIXEL_TOL
 
 
 def test_pixel_rays_reproject_to_their_pixels():
@@ -147,10 +155,12 @@ def test_inverse_error_detects_a_folding_distortion():
     K = np.array([[320.0, 0.0, 319.5], [0.0, 320.0, 239.5], [0.0, 0.0, 1.0]])
     r_peak = math.sqrt(1.0 / 1.8)
     assert r_peak * (1 - 0.6 * r_peak**2) < 0.5 < math.hypot(320 / 320, 240 / 320)
-    assert inverse_error_px(K, (-0.6, 0, 0, 0, 0, 0, 0, 0), 640, 480) == float("inf")
-    mild = COEFFICIENT_SETS["brown_conrady"]
+    folding = inverse_error_px(K, (-0.6, 0, 0, 0, 0, 0, 0, 0), 640, 480)
+    mild = inverse_error_px(K, COEFFICIENT_SETS["brown_conrady"], 640, 480)
+    print(f"inverse error: folding lens {folding} px (must be inf), mild lens {mild:.2e} px (limit 1e-6)")
+    assert folding == float("inf")
     # Newton converges quadratically: 12 iterations leave rounding error only
-    assert inverse_error_px(K, mild, 640, 480) < 1e-6
+    assert mild < 1e-6
 
 
 def test_inverse_error_accepts_the_same_lens_on_a_narrower_view():
@@ -217,6 +227,8 @@ def test_thin_lens_against_hand_computation():
     f, N, s, c = 0.050, 2.8, 3.0, 0.03e-3
     H = 29.811905
     near, far = 2.729456, 3.330077
+    got = (thin_lens.hyperfocal_distance(f, N, c), *thin_lens.dof_limits(f, N, s, c))
+    print(f"hyperfocal, near, far: {got} m; by hand {(H, near, far)} (rel. limits 1e-7, 1e-6, 1e-6)")
     # tolerances: the numbers above are written to 7-8 significant digits
     assert thin_lens.hyperfocal_distance(f, N, c) == pytest.approx(H, rel=1e-7)
     n, fa = thin_lens.dof_limits(f, N, s, c)
@@ -257,6 +269,7 @@ def test_thin_lens_intrinsics_from_focal_length_use_the_image_distance(tmp_path)
                       "position": [0.0, 0.0, 2.0], "look_at": [0.0, 0.0, 0.0],
                       "lens": {"focal_length_mm": 50.0, "f_number": 4.0, "focus_distance_m": 2.0}}}
     cam = validate_frame(tmp_path / "c.toml", raw).camera
+    print(f"thin lens fx {cam.fx:.4f} px, fy {cam.fy:.4f} px (by hand 1025.641, rel. limit 1e-6)")
     # 7 significant digits written above
     assert cam.fx == pytest.approx(1025.641, rel=1e-6) and cam.fy == pytest.approx(1025.641, rel=1e-6)
     assert cam.K[0, 2] == 359.5 and cam.K[1, 2] == 239.5  # (W - 1) / 2, (H - 1) / 2

@@ -68,6 +68,9 @@ def test_calibrate_camera_recovers_k_and_distortion(calibration):
     rms, K, dist, _, _, sd, _, _ = cv2.calibrateCameraExtended(
         [grid] * len(found), found, (cam["width"], cam["height"]), None, None, flags=cv2.CALIB_FIX_K3)
     dist, sd = dist.ravel(), sd.ravel()
+    print(f"dataset calibration: rms {rms:.4f} px (limit 0.15); fx {K[0, 0]:.3f} (true {K0[0, 0]:.3f}), fy {K[1, 1]:.3f} "
+          f"(true {K0[1, 1]:.3f}; rel. limit 3e-3); cx {K[0, 2]:.3f} (true {K0[0, 2]:.3f}), cy {K[1, 2]:.3f} (true {K0[1, 2]:.3f}; "
+          f"limit 1.5 px); k1..p2 {dist[:4]} (true {d0[:4]}, limit 3 sd = {3 * sd[4:8]})")
     assert rms < 0.15  # acceptance criteria (issue 2): RMS, fx and fy within 0.3 %, cx and cy within 1.5 px
     assert K[0, 0] == pytest.approx(K0[0, 0], rel=3e-3) and K[1, 1] == pytest.approx(K0[1, 1], rel=3e-3)
     assert abs(K[0, 2] - K0[0, 2]) < 1.5 and abs(K[1, 2] - K0[1, 2]) < 1.5

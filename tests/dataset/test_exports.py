@@ -21,7 +21,9 @@ Brown-Conrady distortion (k1 drawn per frame). For every frame:
   own projection (OPENCV model, pixel centres at i + 0.5) equals
   ``cv2.projectPoints`` + 0.5 to 1e-6 px.
 * BOP's ``scene_camera.json`` has K, R and t in millimetres, and the 16-bit
-  depth PNG is the EXR's planar depth Z in millimetres, rounded.
+  depth PNG is the EXR's planar depth Z in millimetres, rounded, which is the
+  analytic depth of each pixel centre's (undistorted) ray, and zero exactly
+  where that ray misses every sphere.
 * the manifest has one line per frame with the files' sha256.
 """
 
@@ -126,21 +128,24 @@ def test_frames_vary_pose_and_intrinsics(dataset):
 def test_opencv_projection_hits_rendered_centroids(dataset):
     out, frames = dataset
     points = sphere_centres()
+    worst = []
     for i, f in enumerate(frames):
         expected = cv_projection(f["camera"], points)
         assert np.all((expected > WINDOW + 1) & (expected < [WIDTH - WINDOW - 2, HEIGHT - WINDOW - 2]))
         exr = read_exr(out / "frames" / f"{i:06d}.exr")
         lum = (exr["R"] + exr["G"] + exr["B"]) / 3.0
-        total = 0.0
+        total, errors = 0.0, []
         for u, v in expected:
             u0, v0 = int(round(u)), int(round(v))
             vv, uu = np.mgrid[v0 - WINDOW:v0 + WINDOW + 1, u0 - WINDOW:u0 + WINDOW + 1]
             w = lum[vv, uu]
             total += w.sum()
-            err = np.hypot((w * uu).sum() / w.sum() - u, (w * vv).sum() / w.sum() - v)
-            assert err < CENTROID_TOL_PX, (i, u, v, err)
+            errors.append(np.hypot((w * uu).sum() / w.sum() - u, (w * vv).sum() / w.sum() - v))
+        worst.append(max(errors))
+        assert max(errors) < CENTROID_TOL_PX, (i, errors)
         # all the light is in the windows: no sphere missing or misplaced
         assert total == pytest.approx(lum.sum(), rel=1e-6)
+    print(f"centroids vs cv2.projectPoints, largest error per frame: {np.round(worst, 4).tolist()} px (limit {CENTROID_TOL_PX} px)")
 
 
 def test_transforms_json_carries_the_same_cameras(dataset):
@@ -171,6 +176,7 @@ def test_colmap_model_read_by_pycolmap(dataset):
     images = {im.name: im for im in rec.images.values()}
     assert len(images) == FRAMES and len(rec.points3D) == 0
     points = sphere_centres()
+    proj_err, pose_err = 0.0, 0.0
     for f in frames:
         cam = f["camera"]
         im = images[f"{f['frame_index']:06d}.png"]
@@ -181,12 +187,52 @@ def test_colmap_model_read_by_pycolmap(dataset):
         assert camera.model_name == "OPENCV" and (camera.width, camera.height) == (WIDTH, HEIGHT)
         # pycolmap's own projection (pose + OPENCV distortion) against OpenCV's, half a pixel apart
         ours = np.array([im.project_point(p) for p in points])
+        proj_err = max(proj_err, np.abs(ours - (cv_projection(cam, points) + 0.5)).max())
+        pose_err = max(pose_err, np.abs(pose.rotation.matrix() - cam["R"]).max(), np.abs(pose.translation - cam["t"]).max())
         np.testing.assert_allclose(ours, cv_projection(cam, points) + 0.5, atol=1e-6)
+    print(f"pycolmap over {len(frames)} frames: projection vs OpenCV + 0.5 {proj_err:.2e} px (limit 1e-6), "
+          f"pose {pose_err:.1e} (limit 1e-12)")
     # one camera per distinct intrinsics: fx is drawn per frame
     assert len(rec.cameras) == FRAMES
 
 
+#: rays closer than this to a sphere's outline are not compared (m): there float32 decides hit or miss
+OUTLINE_MARGIN_M = 1e-4
+
+
+def reference_depth(cam):
+    """Planar depth Z (m; inf where the ray misses) of every pixel centre, and the pixels not near an outline.
+
+    Independent of the renderer: OpenCV's iterative undistortion (to 1e-15)
+    gives the ray (x, y, 1) of each pixel centre, which is intersected
+    analytically with the six spheres (camera frame: centre R X + t).
+    """
+    K, dist, R, t = (np.asarray(cam[k], float) for k in ("K", "dist", "R", "t"))
+    v, u = np.mgrid[0:HEIGHT, 0:WIDTH].astype(float)
+    crit = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 100, 1e-15)
+    xy = cv2.undistortPoints(np.stack([u, v], -1).reshape(-1, 1, 2), K, dist, criteria=crit)[:, 0]
+    d = np.concatenate([xy, np.ones((len(xy), 1))], axis=1)  # rays (x, y, 1): the ray parameter is Z
+    Z = np.full(len(d), np.inf)
+    clear = np.full(len(d), np.inf)
+    dd = (d * d).sum(axis=1)
+    for c in sphere_centres() @ R.T + t:
+        b = d @ c
+        miss2 = c @ c - b * b / dd  # squared distance of the sphere's centre from the ray
+        clear = np.minimum(clear, np.abs(np.sqrt(np.maximum(miss2, 0.0)) - RADIUS_M))
+        disc = b * b - dd * (c @ c - RADIUS_M**2)
+        near = np.where(disc >= 0, (b - np.sqrt(np.maximum(disc, 0.0))) / dd, np.inf)
+        Z = np.minimum(Z, near)
+    return Z.reshape(HEIGHT, WIDTH), (clear > OUTLINE_MARGIN_M).reshape(HEIGHT, WIDTH)
+
+
 def test_bop_scene_camera_and_depth(dataset):
+    """BOP's camera in millimetres; the depth PNG is the analytic depth of each pixel's ray, in mm.
+
+    Depth: the rendered EXR Z rounded to the millimetre (the export rule), and
+    that millimetre the analytic Z of :func:`reference_depth` (within the
+    rounding's 0.5 mm and float32 intersection, 1e-5 relative); on every pixel
+    away from an outline the sphere-or-background decision is the analytic one.
+    """
     out, frames = dataset
     sc = json.loads((out / "scene_camera.json").read_text())
     assert sorted(sc, key=int) == [str(i) for i in range(FRAMES)]
@@ -200,12 +246,19 @@ def test_bop_scene_camera_and_depth(dataset):
         assert depth.dtype == np.uint16 and depth.shape == (HEIGHT, WIDTH)
         z = read_exr(out / "frames" / f"{f['frame_index']:06d}.exr")["Z"]
         hit = np.isfinite(z)
-        assert 6 * 4 < hit.sum() < 6 * 40  # six small discs
         np.testing.assert_array_equal(depth[hit], np.rint(z[hit] * 1000.0))
         assert np.all(depth[~hit] == 0)
-        # the depth is each sphere's front surface: its centre's camera z minus up to a radius
-        zc = (sphere_centres() @ np.asarray(cam["R"]).T + cam["t"])[:, 2]
-        assert depth[hit].min() >= 1000 * (zc.min() - RADIUS_M) - 1 and depth[hit].max() <= 1000 * zc.max() + 1
+        ref, comparable = reference_depth(cam)
+        ref_hit = np.isfinite(ref)
+        wrong = int(np.sum((hit != ref_hit) & comparable))
+        both = hit & ref_hit
+        err_mm = np.abs(depth[both] - 1000.0 * ref[both]) - 0.5
+        print(f"frame {f['frame_index']}: {hit.sum()} depth pixels (analytic {ref_hit.sum()}), {wrong} misclassified "
+              f"away from outlines (limit 0); depth beyond the 0.5 mm rounding by {err_mm.max():.1e} mm "
+              f"(limit {1e-5 * 1000 * ref[both].max():.3f} mm, float32)")
+        assert comparable.mean() > 0.99 and ref_hit.sum() > 0
+        assert wrong == 0
+        assert np.all(err_mm <= 1e-5 * 1000.0 * ref[both])
 
 
 def test_manifest_one_line_per_frame_with_hashes(dataset):

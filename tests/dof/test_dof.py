@@ -202,16 +202,20 @@ def hand_blur_px(f_number, focus_m, depth_m, width_px=240):
 def test_measured_blur_matches_thin_lens(sweep):
     result, _, _ = sweep
     depths = scene_depths_m()
-    tested = 0
+    tested, worst, sharpest = 0, 0.0, 0.0
     for r in result.rows:
         assert r.depth_m == pytest.approx(depths[r.target], abs=1e-12)
         want = hand_blur_px(r.f_number, r.focus_distance_m, depths[r.target])
         assert r.predicted_blur_px == pytest.approx(want, rel=1e-12)  # the same formula, another evaluation order
         if want >= 2.0:
+            worst = max(worst, abs(r.measured_blur_px / want - 1))
             assert r.measured_blur_px == pytest.approx(want, rel=BLUR_REL_TOL), r
             tested += 1
         if r.depth_m == r.focus_distance_m:
+            sharpest = max(sharpest, r.measured_blur_px)
             assert r.measured_blur_px < IN_FOCUS_MAX_PX, r
+    print(f"measured blur vs thin lens over {tested} rows: largest error {worst:.2%} (limit {BLUR_REL_TOL:.0%}); "
+          f"targets in focus measured at most {sharpest:.3f} px (limit {IN_FOCUS_MAX_PX} px)")
     assert tested >= 20  # most rows of the sweep are blurred enough to count
     assert len({r.f_number for r in result.rows}) >= 3
     assert len({r.depth_m for r in result.rows}) >= 4

@@ -165,6 +165,7 @@ def test_pinhole_equals_builtin_perspective(pinhole):
     loaded, renderer, ref = pinhole
     render = ours(renderer, loaded.camera)
     z = block_z([render(s) for s in OUR_SEEDS], ref)
+    print(f"{summary(z)} (limits: mean z^2 <= {MAX_MEAN_Z2}, max |z| <= {MAX_ABS_Z})")
     assert agrees(z), summary(z)
 
 
@@ -172,6 +173,7 @@ def test_thin_lens_equals_builtin_thinlens(thin_lens):
     loaded, renderer, ref = thin_lens
     render = ours(renderer, loaded.camera)
     z = block_z([render(s) for s in OUR_SEEDS], ref)
+    print(f"{summary(z)} (limits: mean z^2 <= {MAX_MEAN_Z2}, max |z| <= {MAX_ABS_Z})")
     assert agrees(z), summary(z)
 
 
@@ -195,6 +197,7 @@ def test_pinhole_comparison_detects_small_errors(pinhole, change):
     cam = scaled_fx(loaded.camera, 1.01) if change == "fx_1pct" else shifted_cx(loaded.camera, 1.0)
     render = ours(renderer, cam)
     z = block_z([render(s) for s in CHANGED_SEEDS], ref)
+    print(f"{change}: {summary(z)} (must exceed mean z^2 {MAX_MEAN_Z2} or max |z| {MAX_ABS_Z})")
     assert not agrees(z), summary(z)
 
 
@@ -210,4 +213,5 @@ def test_thin_lens_comparison_detects_small_errors(thin_lens, change):
     cam = scaled_fx(cam, 1.01) if change == "fx_1pct" else dataclasses.replace(cam, f_number=cam.f_number * 1.5)
     render = ours(renderer, cam)
     z = block_z([render(s) for s in CHANGED_SEEDS], ref)
+    print(f"{change}: {summary(z)} (must exceed mean z^2 {MAX_MEAN_Z2} or max |z| {MAX_ABS_Z})")
     assert not agrees(z), summary(z)

@@ -132,12 +132,17 @@ def test_corners_are_where_opencv_projects_the_board(views):
     the grid's symmetric orders."""
     board, found = views
     assert all(c is not None for _, c in found), "OpenCV found the board in every view"
+    largest, offsets = [], []
     for cam, corners in found:
         ref = true_corners_px(board, cam)
         errors = [corners - ref[order] for order in grid_orderings(board)]
         diff = min(errors, key=lambda d: np.linalg.norm(d, axis=1).max())
-        assert np.linalg.norm(diff, axis=1).max() < CORNER_MAX_PX
-        assert np.hypot(*diff.mean(axis=0)) < CORNER_MEAN_PX, diff.mean(axis=0)
+        largest.append(np.linalg.norm(diff, axis=1).max())
+        offsets.append(np.hypot(*diff.mean(axis=0)))
+    print(f"corners vs cv2.projectPoints over {len(found)} views: largest {max(largest):.4f} px (limit {CORNER_MAX_PX}), "
+          f"largest mean offset {max(offsets):.4f} px (limit {CORNER_MEAN_PX})")
+    assert max(largest) < CORNER_MAX_PX
+    assert max(offsets) < CORNER_MEAN_PX
 
 
 def test_calibration_recovers_the_camera(views):
@@ -155,6 +160,10 @@ def test_calibration_recovers_the_camera(views):
         [grid] * len(image_points), image_points, (WIDTH, HEIGHT), None, None, flags=flags)
     dist, sd = dist.ravel(), sd.ravel()
     true = found[0][0]
+    print(f"calibration: rms {rms:.4f} px (limit 0.15); fx {K[0, 0]:.3f} (true {true.fx:.3f}, rel. limit 3e-3), "
+          f"fy {K[1, 1]:.3f} (true {true.fy:.3f}), cx {K[0, 2]:.3f} (true {true.K[0, 2]:.3f}, limit 1.5 px), "
+          f"cy {K[1, 2]:.3f} (true {true.K[1, 2]:.3f}); k1..p2 {dist[:4]} (true {[DISTORTION[n] for n in ('k1', 'k2', 'p1', 'p2')]}, "
+          f"limit 3 sd = {3 * sd[4:8]})")
     assert rms < 0.15  # acceptance criterion (issue 2)
     # acceptance criteria: fx, fy within 0.3 %, cx, cy within 1.5 px
     assert K[0, 0] == pytest.approx(true.fx, rel=3e-3)

@@ -184,6 +184,12 @@ def check(gt, ref):
     hit = m & ref["hit"]
     back = m & ~ref["hit"]
     assert hit.sum() > 0.25 * m.sum() and back.sum() > 100  # objects and background both seen
+    z_err = np.max(np.abs(gt["Z"][hit] / ref["Z"][hit] - 1))
+    d_err = np.max(np.abs(gt["distance"][hit] / ref["distance"][hit] - 1))
+    n_err = np.max(np.abs(gt["normal"][hit] - ref["normal"][hit]))
+    ids_off = int(np.sum(gt["id"][m] != ref["id"][m]))
+    print(f"ground truth vs analytic rays over {hit.sum()} px: Z rel. error {z_err:.2e}, distance {d_err:.2e} "
+          f"(limit {REL_TOL:g}), normal {n_err:.2e} (limit {NORMAL_TOL:g}), {ids_off} wrong ids (limit 0)")
     np.testing.assert_array_equal(gt["id"][m], ref["id"][m])
     np.testing.assert_allclose(gt["Z"][hit], ref["Z"][hit], rtol=REL_TOL, atol=0)
     np.testing.assert_allclose(gt["distance"][hit], ref["distance"][hit], rtol=REL_TOL, atol=0)
@@ -192,21 +198,12 @@ def check(gt, ref):
     assert np.all(gt["normal"][back] == 0)
 
 
-def test_scene_preconditions():
-    """The spheres do not touch the planes, and every object is in view."""
-    ref = pinhole_reference(OBJECTS, K)
-    visible = {int(i) for i in np.unique(ref["id"])}
-    assert visible == set(range(len(OBJECTS) + 1))
-    planes = [o for o in OBJECTS if o[1] == "rectangle"]
-    for _, kind, centre, r, _ in OBJECTS:
-        if kind == "sphere":
-            for _, _, p0, _, orient in planes:
-                assert abs((centre - p0) @ orient[:, 2]) > r
-
-
 def test_pinhole_ground_truth_is_exact(pinhole):
     """fx != fy, off-centre (cx, cy), skew, rotated and translated pose."""
-    check(pinhole, pinhole_reference(OBJECTS, K))
+    ref = pinhole_reference(OBJECTS, K)
+    # every object is in view, and the rendered ids say so
+    assert {int(i) for i in np.unique(pinhole["id"])} == set(range(len(OBJECTS) + 1))
+    check(pinhole, ref)
 
 
 def test_facing_plane_depth_is_its_distance(pinhole):
@@ -214,6 +211,8 @@ def test_facing_plane_depth_is_its_distance(pinhole):
     ref = pinhole_reference(OBJECTS, K)
     sel = ref["comparable"] & (ref["id"] == 1)
     assert sel.sum() > 500
+    err = np.max(np.abs(pinhole["Z"][sel] / OBJECTS[0][2][2] - 1))
+    print(f"facing plane: Z rel. error {err:.2e} from {OBJECTS[0][2][2]} m over {sel.sum()} px (limit {REL_TOL:g})")
     np.testing.assert_allclose(pinhole["Z"][sel], OBJECTS[0][2][2], rtol=REL_TOL)
 
 

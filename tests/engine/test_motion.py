@@ -16,9 +16,10 @@ import numpy as np
 import pytest
 
 from render import cli
+from render.config import validate_frame
 from render.engine.slices import SLICE_MOTION_PX
 from tests.engine.test_rolling_shutter import CX, DEPTH_M, FX, HEIGHT, LINE_TIME_S, SPEED_MPS, SPP, half_plane_scene, render, renderer
-from tests.helpers import write
+from tests.helpers import engine, write
 
 EXPOSURE_S = 1e-4
 EDGE_X = -0.17
@@ -166,3 +167,92 @@ def test_bad_slice_settings_are_config_errors(tmp_path, capsys, table, key):
     lines = capsys.readouterr().err.strip().splitlines()
     assert len(lines) == 1 and f": {key}: " in lines[0], lines
     assert not out.exists() or not any(out.iterdir())
+
+
+# ------------------------------------------------------------ render.engine.motion.MovingObjects
+MOVERS = """
+[[objects]]
+name = "ball"
+shape = "sphere"
+radius = 0.2
+position = [-0.5, 0.0, -3.0]
+velocity_mps = [2.0, 1.0, 0.0]
+
+[[objects]]
+name = "crate"
+shape = "box"
+size = [0.3, 0.3, 0.3]
+position = [0.6, 0.0, -3.0]
+velocity_mps = [0.0, -1.5, 0.5]
+
+[[objects]]
+name = "wall"
+shape = "rectangle"
+size = [8.0, 8.0]
+position = [0.0, 0.0, -6.0]
+"""
+
+
+def ray_towards(mi, origin, target):
+    """A Mitsuba ray from ``origin`` towards ``target``, and the vector between them."""
+    d = np.asarray(target, float) - origin
+    ray = mi.Ray3f(mi.Point3f(*map(float, origin)), mi.Vector3f(*map(float, d / np.linalg.norm(d))))
+    return ray, d
+
+
+def test_moving_objects_are_where_their_velocity_puts_them(tmp_path):
+    """After ``set_time(t)`` Mitsuba's own ray intersection finds each mover at ``position + v t``.
+
+    Sphere (posed by ``to_world``): a ray from the origin at the moved centre
+    hits it at ``|c + v t| - r``. Box (a mesh, vertices shifted): a ray
+    towards the moved centre of its face turned to the camera hits that face
+    there. Float32 intersection: 1e-5 relative.
+    """
+    from render.engine.motion import MovingObjects
+    from render.engine.setup import start
+
+    write(tmp_path / "movers.toml", MOVERS)
+    raw = {"scene": {"file": "movers.toml"},
+           "camera": {"width": 32, "height": 24, "fx": 30.0, "position": [0.0, 0.0, 0.0], "look_at": [0.0, 0.0, -1.0]},
+           "render": {"spp": 1, "max_depth": 1}}
+    loaded = validate_frame(tmp_path / "movers_cfg.toml", raw)
+    r = engine(loaded, exposure_s=0.01)
+    mi = start()
+    moving = MovingObjects(r.scene, loaded.scene.objects)
+    assert moving and [c.shape for c, _ in moving.bbox_corners] == [(8, 3), (8, 3)]  # the wall does not move
+    assert isinstance(r.moving, MovingObjects)
+    origin = np.zeros(3)
+    worst = 0.0
+    for t in (0.0, 0.05, 0.2):
+        moving.set_time(t)
+        assert moving.time_s == t
+        ball = np.array([-0.5, 0.0, -3.0]) + t * np.array([2.0, 1.0, 0.0])
+        ray, d = ray_towards(mi, origin, ball)
+        hit = float(r.scene.ray_intersect(ray).t[0])
+        worst = max(worst, abs(hit / (np.linalg.norm(d) - 0.2) - 1))
+        face = np.array([0.6, 0.0, -3.0 + 0.15]) + t * np.array([0.0, -1.5, 0.5])  # the box's face towards the camera
+        ray, d = ray_towards(mi, origin, face)
+        hit = float(r.scene.ray_intersect(ray).t[0])
+        worst = max(worst, abs(hit / np.linalg.norm(d) - 1))
+        # where the ball was at time 0 there is only the wall now (it moved 0.45 m > its radius)
+        if t == 0.2:
+            ray, d = ray_towards(mi, origin, [-0.5, 0.0, -3.0])
+            assert float(r.scene.ray_intersect(ray).t[0]) == pytest.approx(6.0 * np.linalg.norm(d) / 3.0, rel=1e-5)
+    print(f"movers found at position + v t by Mitsuba's intersector: largest relative error {worst:.1e} (limit 1e-5)")
+    assert worst < 1e-5
+    # the box's corners at time 0: its axis-aligned bounds, for the image-speed estimate of the slice count
+    corners, v = moving.bbox_corners[1]
+    np.testing.assert_allclose(corners.min(axis=0), [0.45, -0.15, -3.15], atol=1e-6)
+    np.testing.assert_allclose(corners.max(axis=0), [0.75, 0.15, -2.85], atol=1e-6)
+    assert v.tolist() == [0.0, -1.5, 0.5]
+
+
+def test_a_still_scene_has_no_moving_objects(tmp_path):
+    from render.engine.motion import MovingObjects
+
+    write(tmp_path / "still.toml", MOVERS.replace("velocity_mps", "# velocity_mps"))
+    raw = {"scene": {"file": "still.toml"},
+           "camera": {"width": 32, "height": 24, "fx": 30.0, "position": [0.0, 0.0, 0.0], "look_at": [0.0, 0.0, -1.0]}}
+    loaded = validate_frame(tmp_path / "still_cfg.toml", raw)
+    r = engine(loaded)
+    assert not MovingObjects(r.scene, loaded.scene.objects)

@@ -161,6 +161,7 @@ def check_view(renderer, cam, skew_aware=False):
 
     luminance, gt = render(renderer, cam)
     errors, ids = centroid_errors(luminance, gt, expected)
+    print(f"centroid vs OpenCV: largest error {errors.max():.4f} px, mean {errors.mean():.4f} px (limit {CENTROID_TOL_PX} px)")
     assert errors.max() < CENTROID_TOL_PX, errors
     assert ids == list(range(1, len(points) + 1))
     # all the light is in the windows: no sphere is missing or misplaced

@@ -17,8 +17,11 @@ compared with independent references:
 * materials: an area emitter seen directly has its radiance; a perfect
   mirror shows the emitter it faces; a dielectric sphere in front of an
   emitter transmits about ``(1 - R)^2`` of it (Fresnel ``R = ((n-1)/(n+1))^2``
-  at normal incidence); every material gives a finite, non-negative image;
-  a one-sided diffuse seen from behind is black, a two-sided one is not;
+  at normal incidence); in a white furnace (uniform environment of radiance
+  1) a lone sphere of each material shows its directional albedo: rho for a
+  diffuse one, that of Mitsuba's own BSDF plugin integrated by sampling for
+  plastic and conductors, 1 for glass; a one-sided diffuse seen from behind
+  is black, a two-sided one is not;
 * textures: a checkerboard of ``square_m = S`` seen by an orthographic camera
   of ``m`` metres per pixel has a period of exactly ``2 S / m`` px (measured
   from sub-pixel edge positions), with colours ``color * Le``; image textures
@@ -228,9 +231,12 @@ position = [0.25, -0.22, 2.0]
     comparable = np.min(np.abs([box_clear, disk_clear, rect_clear]), axis=0) > OUTLINE_MARGIN_M
     for i in (1, 2, 3):
         print(f"transforms: object {i} covers {(gt['id'] == i).sum()} px (analytic {(ref == i).sum()})")
+    sel = (ref == 3) & comparable
+    z_err = max(np.max(np.abs(gt["Z"][ref == 1] / (2.0 - half[2]) - 1)),
+                np.max(np.abs(gt["Z"][sel] / (2.0 - np.tan(np.radians(30.0)) * (X[sel] - 0.25)) - 1)))
+    print(f"transforms: largest relative Z error {z_err:.2e} (limit {Z_REL_TOL:g})")
     np.testing.assert_array_equal(gt["id"][comparable], ref[comparable])
     np.testing.assert_allclose(gt["Z"][ref == 1], 2.0 - half[2], rtol=Z_REL_TOL)
-    sel = (ref == 3) & comparable
     np.testing.assert_allclose(gt["Z"][sel], 2.0 - np.tan(np.radians(30.0)) * (X[sel] - 0.25), rtol=Z_REL_TOL)
 
 
@@ -375,15 +381,140 @@ def pixel_of(X, Y, Z):
     return round(F4 * Y / Z + (H4 - 1) / 2), round(F4 * X / Z + (W4 - 1) / 2)
 
 
-def test_every_material_renders_finite_non_negative(materials):
-    img, gt = materials
-    assert np.all(np.isfinite(img)) and img.min() >= 0
-    for i in range(len(MATERIALS)):
-        iid = 5 + i
-        assert (gt["id"] == iid).sum() > 50  # the 0.2 m sphere at 3 m: ~pi (5.3 px)^2
-        seen = img[gt["id"] == iid]
-        assert seen.max() > 0.01, MATERIALS[i]  # every one reflects the two emitters
-        print(f"material {MATERIALS[i]}: mean {seen.mean(axis=0)}")
+# a white furnace: one sphere of each material alone in a uniform environment of radiance 1
+FURNACE_PX, FURNACE_M = 24, 0.1  # orthographic 24 x 24 px of 0.1 m: the unit sphere is 20 px across
+FURNACE_SPP = 64
+#: the BSDFs as Mitsuba 3's documentation writes them (plugin and parameter names), for the reference
+FURNACE_BSDFS = [
+    {"type": "diffuse", "reflectance": {"type": "rgb", "value": [0.5, 0.4, 0.3]}},
+    {"type": "plastic", "diffuse_reflectance": {"type": "rgb", "value": [0.2, 0.6, 0.3]}, "int_ior": 1.6},
+    {"type": "conductor", "material": "Au"},
+    {"type": "roughconductor", "material": "Cu", "alpha": 0.3, "distribution": "ggx"},
+    {"type": "diffuse", "reflectance": {"type": "rgb", "value": [0.5, 0.5, 0.5]}},
+]
+#: pixels compared: the view ray within 60 deg of the normal, all 3 x 3 neighbours on the sphere
+FURNACE_MIN_COS = 0.5
+
+
+def directional_albedo(bsdf_dict, cos_theta, samples=1 << 16):
+    """Mean BSDF sample weight (f cos / pdf) at each incidence cosine: the reflectance of a convex
+    object in a furnace of radiance 1. Mitsuba's BSDF plugin evaluated on its own (no scene, camera or
+    integrator), (len(cos), 3), and the standard error of each value."""
+    import drjit as dr
+
+    from render.engine.setup import start
+
+    mi = start()
+    bsdf = mi.load_dict(bsdf_dict)
+    c = np.repeat(np.asarray(cos_theta, float), samples)
+    si = dr.zeros(mi.SurfaceInteraction3f, c.size)
+    si.sh_frame = mi.Frame3f(mi.Vector3f(0.0, 0.0, 1.0))
+    si.wi = mi.Vector3f(mi.Float(np.sqrt(1.0 - c * c)), 0.0, mi.Float(c))
+    sampler = mi.load_dict({"type": "independent"})
+    sampler.seed(0, c.size)
+    _, w = bsdf.sample(mi.BSDFContext(), si, sampler.next_1d(), sampler.next_2d())
+    w = np.asarray(w, np.float64).reshape(3, len(cos_theta), samples)
+    return w.mean(axis=2).T, (w.std(axis=2) / np.sqrt(samples)).T
+
+
+@pytest.fixture(scope="module")
+def furnace(folder):
+    """Per material: the render of a lone unit sphere in a uniform environment, and its ground truth."""
+    out = []
+    for i, mat in enumerate(MATERIALS + ['{ type = "dielectric", ior = 1.5 }']):
+        text = f"""
+[[objects]]
+shape = "sphere"
+radius = 1.0
+position = [0.0, 0.0, 3.0]
+material = {mat}
+
+[[lights]]
+type = "constant"
+radiance = [1.0, 1.0, 1.0]
+"""
+        # a glass sphere needs the paths through it and out again (and a few inner reflections)
+        r = renderer(folder, f"furnace_{i}", text, orthographic(FURNACE_PX, FURNACE_PX, FURNACE_M), spp=FURNACE_SPP,
+                     max_depth=12 if "dielectric" in mat else 2)
+        out.append((beauty(r, FURNACE_SPP), r.ground_truth()))
+    return out
+
+
+def furnace_pixels(gt, sub=8):
+    """Pixels deep inside the sphere's image, and the cosines between the view ray (+z) and the normal
+    at sub x sub points of each (the film's box filter averages over them), (N, sub^2).
+
+    Orthographic camera, identity pose: the point of pixel (u, v) is x = (u - c) m, y = (v - c) m on
+    the plane of the unit sphere's centre, where the normal's z is -sqrt(1 - x^2 - y^2).
+    """
+    ids = np.pad(gt["id"], 1)
+    inner = np.all([ids[1 + dv:FURNACE_PX + 1 + dv, 1 + du:FURNACE_PX + 1 + du] == 1 for dv in (-1, 0, 1) for du in (-1, 0, 1)], axis=0)
+    v, u = np.mgrid[0:FURNACE_PX, 0:FURNACE_PX].astype(float)
+    c = (FURNACE_PX - 1) / 2
+    sel = inner & (1.0 - ((u - c) ** 2 + (v - c) ** 2) * FURNACE_M**2 >= FURNACE_MIN_COS**2)
+    off = (np.arange(sub) + 0.5) / sub - 0.5
+    x = (u[sel][:, None, None] + off[None, None, :] - c) * FURNACE_M
+    y = (v[sel][:, None, None] + off[None, :, None] - c) * FURNACE_M
+    cos = np.sqrt(np.clip(1.0 - x * x - y * y, 0.0, 1.0)).reshape(sel.sum(), -1)
+    assert np.allclose(-gt["normal"][sel][:, 2], np.sqrt(1.0 - ((u[sel] - c) ** 2 + (v[sel] - c) ** 2) * FURNACE_M**2), atol=1e-4)
+    return sel, cos
+
+
+@pytest.mark.parametrize("index", range(len(MATERIALS) + 1), ids=["diffuse", "plastic", "gold", "rough_copper", "two_sided", "glass"])
+def test_every_material_in_a_white_furnace(furnace, index):
+    """A convex object in a uniform environment of radiance 1 shows its directional albedo.
+
+    One bounce: every reflected ray leaves to the environment, so a pixel sees
+    ``integral f cos dw`` at its view angle. References: the reflectance rho
+    for a diffuse material (also two-sided, seen from outside), for the others
+    the albedo of Mitsuba's own BSDF plugin integrated by sampling
+    (:func:`directional_albedo`: no scene, camera or integrator involved),
+    tabulated over the cosines of the sphere's analytic normals and averaged
+    over each pixel's footprint, as the box filter does; a lossless
+    dielectric returns all of it: 1. Cross-checks of the tabulated values, by hand: gold at normal
+    incidence (0.967, 0.802, 0.324) is Fresnel's ((n-1)^2 + k^2) / ((n+1)^2 + k^2)
+    with gold's n, k at 650, 550, 450 nm; plastic's R0 + rho (1 - R0),
+    R0 = (0.6 / 2.6)^2, is (0.243, 0.621, 0.337) against (0.243, 0.622, 0.338).
+    Tolerance: the Monte Carlo noise of the render (5 standard errors of the
+    pixel mean) plus 5 standard errors of the tabulated albedo and the
+    largest residual of the curve fitted through the table.
+    """
+    img, gt = furnace[index]
+    sel, cos = furnace_pixels(gt)
+    assert sel.sum() > 150  # ~235 px of the 20 px disk within 60 deg
+    if index == 5:
+        albedo, albedo_se = np.ones((len(cos), 3)), np.zeros((len(cos), 3))
+    elif FURNACE_BSDFS[index]["type"] == "diffuse":
+        albedo = np.broadcast_to(FURNACE_BSDFS[index]["reflectance"]["value"], (len(cos), 3))
+        albedo_se = np.zeros((len(cos), 3))
+    else:
+        nodes = np.linspace(cos.min(), 1.0, 17)
+        table, table_se = directional_albedo(FURNACE_BSDFS[index], nodes, samples=1 << 18)
+        # a smooth curve through the table (quartic least squares: no interpolation bias where it bends)
+        fits = [np.polynomial.Polynomial.fit(nodes, table[:, c], 4) for c in range(3)]
+        albedo = np.stack([fit(cos).mean(axis=1) for fit in fits], axis=1)  # the mean over the pixel's footprint
+        residual = np.max([np.abs(fit(nodes) - table[:, c]) for c, fit in enumerate(fits)], axis=1)
+        albedo_se = np.broadcast_to(table_se.max(axis=0) + residual / 5.0, (len(cos), 3))
+    ratio = img[sel] / albedo
+    what = ["diffuse", "plastic", "gold", "rough copper", "two-sided diffuse", "glass"][index]
+    extra = 5.0 * (albedo_se / albedo).max()
+    mean = ratio.mean(axis=0)
+    sem = ratio.std(axis=0, ddof=1) / np.sqrt(len(ratio))
+    tol = NOISE_SIGMAS * sem + extra + FLOAT_REL
+    print(f"furnace, {what}: rendered / albedo = {mean} over {sel.sum()} px (expected 1, tolerance {tol})")
+    assert np.all(ratio.std(axis=0) < 0.5)  # a noisy (broken) render must not pass on its noise
+    assert np.all(np.abs(mean - 1.0) <= tol), (what, mean, tol)
+
+
+def test_the_furnace_tells_the_materials_apart(furnace):
+    """Negative control: each material's albedo is far outside the others' tolerance (a material
+    mapped to the wrong Mitsuba plugin or parameters would fail the test above)."""
+    means = []
+    for img, gt in furnace[:4]:
+        sel, _ = furnace_pixels(gt)
+        means.append(img[sel].mean(axis=0))
+    gaps = [np.abs(a / b - 1).max() for i, a in enumerate(means) for b in means[:i]]
+    assert min(gaps) > 0.1
 
 
 def test_area_emitter_seen_directly_has_its_radiance(materials):

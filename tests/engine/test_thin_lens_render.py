@@ -76,6 +76,14 @@ def principal_point():
 @pytest.fixture(scope="module")
 def image(tmp_path_factory):
     """Luminance (H, W) of the six disks; the camera is at the origin, looking along +z (R = I)."""
+    # the layout's preconditions: windows inside the image and apart, blur disks 6-30 px (or 0 in focus)
+    boxes = []
+    for z, u, v in TARGETS:
+        h = window(z)
+        assert h <= u < WIDTH - h and h <= v < HEIGHT - h
+        assert expected_blur_px(z) == 0.0 or 6.0 <= expected_blur_px(z) <= 30.0
+        boxes.append((u - h, u + h, v - h, v + h))
+    assert all(a[1] < b[0] or b[1] < a[0] or a[3] < b[2] or b[3] < a[2] for i, a in enumerate(boxes) for b in boxes[i + 1:])
     folder = tmp_path_factory.mktemp("dof")
     fx = focal_px()
     cx, cy = principal_point()
@@ -128,20 +136,6 @@ def measured_blur_px(var) -> float:
     return float(np.sqrt(max(0.0, 16.0 * var - DISK_PX**2 - 16.0 / 12.0)))
 
 
-def test_layout_is_valid():
-    """Preconditions: windows inside the image and apart; blur disks 6-30 px (or 0 in focus)."""
-    boxes = []
-    for z, u, v in TARGETS:
-        h = window(z)
-        assert h <= u < WIDTH - h and h <= v < HEIGHT - h
-        c = expected_blur_px(z)
-        assert c == 0.0 or 6.0 <= c <= 30.0
-        boxes.append((u - h, u + h, v - h, v + h))
-    for i, a in enumerate(boxes):
-        for b in boxes[i + 1:]:
-            assert a[1] < b[0] or b[1] < a[0] or a[3] < b[2] or b[3] < a[2]
-
-
 def test_all_light_is_in_the_windows(image):
     inside = sum(image[v - window(z):v + window(z) + 1, u - window(z):u + window(z) + 1].sum() for z, u, v in TARGETS)
     assert inside == pytest.approx(image.sum(), rel=1e-6)
@@ -151,12 +145,15 @@ def test_all_light_is_in_the_windows(image):
 def test_blur_diameter_matches_thin_lens_formula(image, z, u, v):
     _, _, var = moments(image, u, v, window(z))
     c = expected_blur_px(z)
+    print(f"z = {z} m: blur {measured_blur_px(var):.3f} px, thin lens {c:.3f} px "
+          f"(error {measured_blur_px(var) / c - 1:+.2%}, limit {DIAMETER_TOL:.1%})")
     assert measured_blur_px(var) == pytest.approx(c, rel=DIAMETER_TOL)
 
 
 def test_point_at_focus_distance_is_sharp(image):
     (z, u, v), = [t for t in TARGETS if t[0] == FOCUS_M]
     _, _, var = moments(image, u, v, window(z))
+    print(f"in focus at {z} m: blur {measured_blur_px(var):.3f} px (limit {SHARP_PX} px)")
     assert measured_blur_px(var) < SHARP_PX
 
 
@@ -164,4 +161,5 @@ def test_point_at_focus_distance_is_sharp(image):
 def test_blur_disk_centred_on_chief_ray(image, z, u, v):
     """The disks were placed on the rays through pixels (u, v): u = fx X / z + cx."""
     mu, mv, _ = moments(image, u, v, window(z))
+    print(f"z = {z} m: blur disk centre off the chief ray by ({mu - u:+.4f}, {mv - v:+.4f}) px (limit {CENTRE_TOL_PX} px)")
     assert abs(mu - u) < CENTRE_TOL_PX and abs(mv - v) < CENTRE_TOL_PX

@@ -109,8 +109,10 @@ def test_ground_truth_is_that_of_our_camera(renderer):
     ids, Z, comparable = reference_labels()
     assert comparable.mean() > 0.99
     assert set(np.unique(ids[comparable])) == {0, 1, 2, 3, 4}
-    np.testing.assert_array_equal(gt["id"][comparable], ids[comparable])
     hit = comparable & (ids > 0)
+    print(f"XML scene: {int(np.sum(gt['id'][comparable] != ids[comparable]))} wrong ids (limit 0), "
+          f"Z rel. error {np.max(np.abs(gt['Z'][hit] / Z[hit] - 1)):.2e} over {hit.sum()} px (limit {REL_TOL:g})")
+    np.testing.assert_array_equal(gt["id"][comparable], ids[comparable])
     np.testing.assert_allclose(gt["Z"][hit], Z[hit], rtol=REL_TOL)
     assert np.all(np.isposinf(gt["Z"][comparable & (ids == 0)]))
 
@@ -165,9 +167,11 @@ def ours(renderer):
 
 def test_beauty_equals_mitsubas_own_loading(ours):
     z = block_z(ours, mitsuba_own_load())
+    print(f"vs Mitsuba's own loading: mean z^2 {np.mean(z**2):.3f} (limit {MAX_MEAN_Z2}), max |z| {z.max():.2f} (limit {MAX_ABS_Z})")
     assert np.mean(z**2) <= MAX_MEAN_Z2 and z.max() <= MAX_ABS_Z, (np.mean(z**2), z.max())
 
 
 def test_comparison_would_notice_a_lost_light(ours):
     z = block_z(ours, mitsuba_own_load(drop_point_light=True))
+    print(f"light dropped: mean z^2 {np.mean(z**2):.3f}, max |z| {z.max():.2f} (must exceed {MAX_MEAN_Z2} or {MAX_ABS_Z})")
     assert np.mean(z**2) > MAX_MEAN_Z2 or z.max() > MAX_ABS_Z

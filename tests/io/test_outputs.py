@@ -126,6 +126,7 @@ def test_png_is_srgb_encoding_of_the_radiance(runs, exr):
     linear = np.stack([exr["R"], exr["G"], exr["B"]], axis=-1).astype(np.float64)
     expected = np.round(colour.cctf_encoding(np.clip(linear, 0.0, 1.0), function="sRGB") * 255.0)
     diff = np.abs(pixels.astype(np.int64) - expected.astype(np.int64))
+    print(f"PNG vs colour-science sRGB of the EXR: largest difference {diff.max()} code (limit 1), mean {diff.mean():.4f} (limit 0.01)")
     assert diff.max() <= 1 and diff.mean() < 0.01
     assert pixels.std() > 10  # an image, not a constant
 

@@ -23,6 +23,8 @@ def test_equals_colour_science_everywhere(tmp_path, monkeypatch):
     gap = np.minimum(np.abs(x64 - t[i - 1]), np.abs(x64 - t[i]))
     near = gap <= 2 * np.spacing(np.abs(x))
     ours, ref = encode.srgb_8bit(x), _reference(x.astype(np.float64))
+    print(f"sRGB 8-bit vs colour-science over {x.size} values: {int(np.sum(ours[~near] != ref[~near]))} differ away from a "
+          f"threshold (limit 0), {int(np.sum(ours[near] != ref[near]))} of {int(near.sum())} within 2 ulp of one (limit: 1 code)")
     assert np.array_equal(ours[~near], ref[~near])
     assert np.abs(ours.astype(int) - ref).max() <= 1
     # every code value 0..255 is produced, at the code's own exact linear value

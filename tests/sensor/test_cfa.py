@@ -79,6 +79,8 @@ def test_noise_free_raw_is_the_camera_equation_through_the_cfa(pattern):
     else:
         ref = colour_demosaicing.mosaicing_CFA_Bayer(to_dn(e, s, s.exposure_s), pattern)
     diff = np.abs(raw.astype(float) - ref)
+    print(f"{pattern}: raw vs camera equation through the CFA: largest difference {diff.max():.0f} DN (limit 1), "
+          f"{np.mean(diff == 0):.2%} exact (limit > 99 %)")
     # the sensor computes in float32 (relative error ~1e-7 of ~1e4 DN): a value
     # within 1e-3 DN of a rounding boundary may round the other way
     assert diff.max() <= 1

@@ -50,10 +50,13 @@ def test_prnu_pattern_is_shared_and_temporal_noise_is_not():
     var_fpn, var_shot = (0.05 * mu) ** 2, mu  # PRNU variance and Poisson variance (electrons, K = 1)
     rho = var_fpn / (var_fpn + var_shot + 1 / 12)
     corr = np.corrcoef(a.ravel(), b.ravel())[0, 1]
+    other = np.corrcoef(a.ravel(), c.ravel())[0, 1]
+    print(f"frame-to-frame correlation {corr:.4f} (expected PRNU share {rho:.4f}, limit 0.02); "
+          f"with another fpn_seed {other:+.4f} (limit 0.05)")
     # the correlation of two frames is the pattern's share of the variance;
     # the sample correlation of 6144 pixels scatters by about (1 - rho^2) / sqrt(N) = 0.003
     assert corr == pytest.approx(rho, abs=0.02)
-    assert abs(np.corrcoef(a.ravel(), c.ravel())[0, 1]) < 0.05  # another camera: an unrelated pattern (4 sigma)
+    assert abs(other) < 0.05  # another camera: an unrelated pattern (4 sigma)
 
 
 def test_temporal_noise_variance_is_shot_plus_read_plus_quantisation():
@@ -64,6 +67,7 @@ def test_temporal_noise_variance_is_shot_plus_read_plus_quantisation():
     var = np.var(a - b) / 2  # the difference of two frames cancels the fixed pattern
     mean_e = (0.5 * (a + b).mean() - s.black_level_dn) / K
     expected = K * K * (mean_e + read ** 2) + 1 / 12  # EMVA 1288 linear model
+    print(f"temporal variance {var:.3f} DN^2, EMVA 1288 model {expected:.3f} DN^2 ({var / expected - 1:+.2%}, limit 6 %)")
     assert var == pytest.approx(expected, rel=0.06)  # a variance of 6144 samples: 1.8 % (1 sigma)
 
 

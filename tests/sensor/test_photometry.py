@@ -180,3 +180,49 @@ def test_auto_exposure_puts_the_percentile_at_the_fraction_of_full_well():
     assert np.percentile(e, 95.0) == pytest.approx(0.7 * s.full_well_e, rel=2e-3)
     assert frame.metadata["exposure_s"] == frame.exposure_s > 0
     assert frame.metadata["auto_exposure"]["percentile"] == 95.0
+
+
+# ------------------------------------------------------------ the functions of render.sensor.photometry
+def test_cos4_is_that_of_the_pixel_rays():
+    """cos^4 of every pixel from K^-1 (u, v, 1) (numpy's inverse here), skew and off-centre principal point included."""
+    from render.sensor.photometry import cos4
+
+    K = np.array([[40.0, 4.0, 21.3], [0.0, 52.0, 30.1], [0.0, 0.0, 1.0]])
+    cam = CameraModel("pinhole", 64, 48, K, np.zeros(8), np.eye(3), np.zeros(3))
+    ours, ref = cos4(cam), cos4_from_K(K, 64, 48)
+    err = np.max(np.abs(ours / ref - 1))
+    print(f"cos^4: from {ref.min():.4f} to {ref.max():.4f}, largest relative difference {err:.1e} (limit 1e-6, float32)")
+    assert ours.dtype == np.float32 and err < 1e-6
+    assert ref.min() < 0.3  # the corners are far off axis: a wrong K would show
+
+
+def test_irradiance_per_radiance_is_pi_T_over_4_N_squared():
+    """By hand: f/2, T = 1: pi / 16 = 0.19634954; f/2.8, T = 0.9: 0.9 pi / 31.36 = 0.09016050."""
+    from render.sensor.photometry import irradiance_per_radiance
+
+    assert irradiance_per_radiance(2.0, 1.0) == pytest.approx(0.19634954, rel=1e-8)
+    assert irradiance_per_radiance(2.8, 0.9) == pytest.approx(0.09016050, rel=1e-7)
+
+
+def test_photometric_f_number_sources():
+    """Thin lens: working f-number N s_i / f (f/2, 50 mm at 0.5 m: s_i = 55.556 mm, N_w = 2.2222); pinhole: [sensor] or 2.8."""
+    from render.sensor.photometry import DEFAULT_F_NUMBER, photometric_f_number
+
+    lens = _cam("thin_lens", focal_length_m=0.05, f_number=2.0, focus_distance_m=0.5)
+    N, source = photometric_f_number(lens, SensorCfg(f_number=8.0))  # the lens wins over [sensor] f_number
+    assert N == pytest.approx(2.0 * 0.5 / 0.45, rel=1e-12) and "working" in source
+    assert photometric_f_number(_cam(), SensorCfg(f_number=8.0)) == (8.0, "sensor.f_number")
+    assert photometric_f_number(_cam(), SensorCfg())[0] == DEFAULT_F_NUMBER == 2.8
+
+
+def test_vignetting_polynomial_and_its_minimum():
+    """1 - r^2 + 0.5 r^4 falls to its least value at the pixel farthest out (r < 1 at every pixel centre)."""
+    from render.sensor.photometry import polynomial, polynomial_minimum, radial_coordinate
+
+    cam = _cam()  # 40 x 30, centred principal point
+    r = radial_coordinate(cam)
+    r_corner = math.hypot(19.5, 14.5) / 25.0  # half the diagonal of 40 x 30 is 25 px
+    assert r.max() == pytest.approx(r_corner, rel=1e-12) and r[15, 20] == pytest.approx(math.hypot(0.5, 0.5) / 25.0)
+    assert np.allclose(polynomial(r, [-1.0, 0.5]), 1 - r**2 + 0.5 * r**4, rtol=1e-14)
+    value, where = polynomial_minimum(cam, [-1.0, 0.5])
+    assert where == pytest.approx(r_corner) and value == pytest.approx(1 - r_corner**2 + 0.5 * r_corner**4, rel=1e-12)

@@ -20,10 +20,10 @@ mitsuba/drjit), :mod:`render.config` and :mod:`render.frame` (one frame),
 
 __version__ = "0.1.0"
 
-__all__ = ["load_config", "render_frame", "write_frame", "Frame", "LoadedConfig",
+__all__ = ["load_config", "render_frame", "write_frame", "render_rig", "write_rig", "Frame", "LoadedConfig",
            "InputError", "ConfigError", "SceneError", "EngineError", "__version__"]
 
-_API = {"load_config", "render_frame", "write_frame", "Frame", "LoadedConfig"}
+_API = {"load_config", "render_frame", "write_frame", "render_rig", "write_rig", "Frame", "LoadedConfig"}
 _ERRORS = {"InputError", "ConfigError", "SceneError", "EngineError"}
 
 

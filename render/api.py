@@ -18,11 +18,13 @@ import time
 from pathlib import Path
 from typing import Callable, Optional, Union
 
+import numpy as np
 from pydantic import ValidationError
 
 from .config import COMMAND_TABLES, LoadedConfig, validate_frame
 from .errors import ConfigError
 from .frame import Frame, FramePipeline, write_frame
+from .rig import rectified_baseline, rig_json
 from .validation import read_toml, validation_lines
 
 #: the name error lines give a config passed as a dict
@@ -114,4 +116,45 @@ def render_frame(config: Union[LoadedConfig, str, Path, dict], progress: Optiona
     return frame
 
 
-__all__ = ["load_config", "render_frame", "write_frame", "Frame", "LoadedConfig"]
+def render_rig(config: Union[LoadedConfig, str, Path, dict], progress: Optional[Callable[[int, int], None]] = None,
+               frame_index: int = 0) -> dict[str, Frame]:
+    """Render every camera of a ``[rig]`` config at the same instant: ``{camera name: Frame}``.
+
+    Camera ``i`` takes the seeds ``SeedSequence([seed, frame, i])`` (the first
+    camera the frame's own); each sees the scene as the config poses it. With
+    ``outputs.disparity`` (a rectified pinhole pair) each frame's ground truth
+    gains ``disparity`` = ``fx B / Z`` (pixels, 0 on the background).
+    """
+    loaded = config if isinstance(config, LoadedConfig) else load_config(config)
+    if loaded.rig is None:
+        raise ConfigError(f"{loaded.path}: rig: render_rig needs a [rig] config (use render_frame for one camera)")
+    frames = {}
+    for i, cam in enumerate(loaded.rig):
+        t0 = time.perf_counter()
+        pipeline = FramePipeline(cam.loaded)
+        frame = pipeline.frame(cam.loaded, frame_index, progress, camera_index=i)
+        frame.timings_s = {"load": pipeline.load_s, **frame.timings_s, "total": time.perf_counter() - t0}
+        frames[cam.name] = frame
+    if loaded.cfg.outputs.disparity:
+        baseline = rectified_baseline(*loaded.rig)
+        for cam in loaded.rig:
+            z = frames[cam.name].ground_truth["Z"]
+            with np.errstate(divide="ignore"):
+                d = np.where(np.isfinite(z), cam.loaded.camera.fx * baseline / z, 0.0)
+            frames[cam.name].ground_truth["disparity"] = d.astype(np.float32)
+    return frames
+
+
+def write_rig(frames: dict[str, Frame], loaded: LoadedConfig, folder: Union[str, Path]) -> dict:
+    """Write each camera's frame under ``folder/<camera>/`` and ``folder/rig.json`` (last); returns the paths."""
+    from .io.metadata import write_json
+
+    folder = Path(folder)
+    meta = rig_json(loaded.rig)  # before any file: a failure here leaves nothing half written
+    files = {name: write_frame(frame, folder / name) for name, frame in frames.items()}
+    files["rig.json"] = folder / "rig.json"
+    write_json(files["rig.json"], meta)
+    return files
+
+
+__all__ = ["load_config", "render_frame", "write_frame", "render_rig", "write_rig", "Frame", "LoadedConfig"]

@@ -87,6 +87,8 @@ def cmd_image(args: argparse.Namespace) -> int:
         overrides["seed"] = args.seed
     loaded = load_config(args.config, overrides)
     out = _out_dir(args, loaded)
+    if loaded.rig is not None:
+        return _image_rig(args, loaded, out)
     bar = _progress(args.quiet)
     try:
         frame = render_frame(loaded, progress=bar.update if bar else None)
@@ -100,6 +102,24 @@ def cmd_image(args: argparse.Namespace) -> int:
         t["total"] += t["write"]
         parts = ", ".join(f"{k} {v:.2f}s" for k, v in t.items())
         print(f"render: wrote {len(files)} files to {out}/ ({parts})", file=sys.stderr)
+    return 0
+
+
+def _image_rig(args: argparse.Namespace, loaded, out: Path) -> int:
+    """``render image`` of a ``[rig]``: one folder per camera and rig.json."""
+    from .api import render_rig, write_rig
+
+    bar = _progress(args.quiet)
+    try:
+        frames = render_rig(loaded, progress=bar.update if bar else None)
+    finally:
+        if bar:
+            bar.close()
+    files = write_rig(frames, loaded, out)
+    if not args.quiet:
+        total = sum(f.timings_s["total"] for f in frames.values())
+        print(f"render: wrote {sum(len(v) for v in files.values() if isinstance(v, dict)) + 1} files for "
+              f"{len(frames)} cameras to {out}/ ({', '.join(frames)}; {total:.2f}s)", file=sys.stderr)
     return 0
 
 
@@ -139,7 +159,13 @@ def cmd_check(args: argparse.Namespace) -> int:
     from .camera.report import describe
 
     loaded = load_config(args.config)
-    print(describe(loaded))
+    if loaded.rig is None:
+        print(describe(loaded))
+        return 0
+    print(f"{loaded.path}: ok (a rig of {len(loaded.rig)} cameras)")
+    for cam in loaded.rig:
+        report = describe(cam.loaded).splitlines()[1:]
+        print(f"\n[{cam.name}]  t_rig {', '.join(f'{v:.4f}' for v in cam.t_rig)} m\n" + "\n".join(report))
     return 0
 
 

@@ -22,20 +22,23 @@ import re
 from pathlib import Path
 from typing import Annotated, Any, Optional
 
+import numpy as np
 from pydantic import Field, ValidationError, field_validator
 
 from .camera.config import CameraCfg
+from .camera.extrinsics import check_rotation
 from .camera.model import CameraModel, camera_from_config
 from .engine.config import RenderCfg
 from .engine.tiles import plan_tiles
 from .errors import ConfigError, InputError, KeyedError
 from .io.config import OutputsCfg
 from .isp.config import IspCfg
+from .rig import RIG_KEYS, RigCamera, RigCfg, body_pose, mount, rectified_baseline
 from .scene.config import SceneCfg
 from .scene.description import Scene
 from .scene.loader import load_scene
 from .sensor.config import SensorCfg, sensor_problems
-from .validation import Strict, file_problem, set_dotted, validation_lines
+from .validation import Mat3, Strict, Vec3, file_problem, set_dotted, validation_lines
 
 #: tables validated by the command that uses them, not by the frame
 COMMAND_TABLES = ("dataset", "dof")
@@ -54,6 +57,8 @@ class Config(Strict):
     outputs: OutputsCfg = OutputsCfg()
     dataset: Optional[dict[str, Any]] = None
     dof: Optional[dict[str, Any]] = None
+    #: several cameras instead of [camera] (render.rig); validated per camera
+    rig: Optional[dict[str, Any]] = None
 
     @field_validator("name")
     @classmethod
@@ -81,12 +86,16 @@ class LoadedConfig:
     dof, dataset : pydantic model or None
         The ``[dof]`` and ``[dataset]`` tables once their command (or
         :func:`render.api.load_config`) has validated them.
+    rig : list of render.rig.RigCamera or None
+        A ``[rig]`` config's cameras, each with its own frame config; the
+        rig's own ``cfg``, ``camera`` and ``scene`` are its first camera's.
     """
 
     def __init__(self, path: Path, cfg: Config, raw: dict, camera: CameraModel, scene: Optional[Scene]):
         self.path, self.cfg, self.raw, self.camera, self.scene = path, cfg, raw, camera, scene
         self.dof = None
         self.dataset = None
+        self.rig = None
 
     @property
     def name(self) -> str:
@@ -118,7 +127,7 @@ class LoadedConfig:
         return out
 
 
-def validate_frame(path: Path, raw: dict, values: Optional[dict] = None) -> LoadedConfig:
+def validate_frame(path: Path, raw: dict, values: Optional[dict] = None, in_rig: bool = False) -> LoadedConfig:
     """Validate a parsed frame config, with the dotted ``values`` set on a copy first.
 
     Parameters
@@ -129,6 +138,8 @@ def validate_frame(path: Path, raw: dict, values: Optional[dict] = None) -> Load
         The parsed TOML (not modified).
     values : dict, optional
         Dotted key -> value (the CLI's ``--spp``, a dataset frame's samples).
+    in_rig : bool
+        ``raw`` is one camera of a ``[rig]`` (rig-only outputs allowed).
 
     Raises
     ------
@@ -149,6 +160,8 @@ def validate_frame(path: Path, raw: dict, values: Optional[dict] = None) -> Load
     except RecursionError:
         raise ConfigError(f"{path}: nested too deeply")
 
+    if cfg.rig is not None:
+        return _validate_rig(path, raw)
     scene_path = Path(cfg.scene.file)
     if not scene_path.is_absolute():
         scene_path = (path.parent / scene_path).resolve()  # FileName has no NUL, so this cannot raise
@@ -175,6 +188,8 @@ def validate_frame(path: Path, raw: dict, values: Optional[dict] = None) -> Load
             plan_tiles(camera.width, camera.height, cfg.render.largest_pass_spp, cfg.render.memory_gb)
         except KeyedError as e:
             lines.append(f"{path}: {e.key}: {e.message}")
+    if cfg.outputs.disparity and not in_rig:
+        lines.append(f"{path}: outputs.disparity: needs a [rig] of two rectified pinhole cameras")
     if cfg.outputs.mc_error and cfg.render.spp != "auto":
         lines.append(f"{path}: outputs.mc_error: the Monte Carlo error is estimated from the passes of render.spp = 'auto' (got spp = {cfg.render.spp})")
     if (cfg.sensor is not None or cfg.outputs.dng) and camera is not None:
@@ -183,3 +198,63 @@ def validate_frame(path: Path, raw: dict, values: Optional[dict] = None) -> Load
     if lines:
         raise ConfigError(lines)
     return LoadedConfig(path, cfg, raw, camera, scene)
+
+
+class _RigMount(Strict):
+    """The rig keys of one ``[[rig.cameras]]`` table (the rest are ``[camera]`` keys)."""
+
+    name: str
+    R_rig: Mat3 = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]
+    t_rig: Vec3
+    sensor: Optional[dict[str, Any]] = None
+
+
+def _validate_rig(path: Path, raw: dict) -> LoadedConfig:
+    """A ``[rig]`` config: every camera validated as a frame config of its own (render.rig)."""
+    if "camera" in raw:
+        raise ConfigError(f"{path}: rig: a config has either [camera] or [rig], not both")
+    try:
+        rig = RigCfg.model_validate(raw["rig"])
+    except ValidationError as e:
+        raise ConfigError(validation_lines(path, e, prefix="rig"))
+    lines = []
+    try:
+        R_body, t_body = body_pose(rig)
+    except KeyedError as e:
+        raise ConfigError(f"{path}: {e.key}: {e.message}")
+    cameras = []
+    for i, table in enumerate(rig.cameras):
+        key = f"rig.cameras[{i}]"
+        try:
+            m = _RigMount.model_validate({k: table[k] for k in RIG_KEYS if k in table})
+            check_rotation(m.R_rig, key=f"{key}.R_rig")
+        except ValidationError as e:
+            lines.extend(validation_lines(path, e, prefix=key))
+            continue
+        except KeyedError as e:
+            lines.append(f"{path}: {e.key}: {e.message}")
+            continue
+        R_rig, t_rig = np.array(m.R_rig, float), np.array(m.t_rig, float)
+        R, t = mount(R_body, t_body, R_rig, t_rig)
+        sub = {k: v for k, v in raw.items() if k != "rig"}
+        sub["camera"] = {**{k: v for k, v in table.items() if k not in RIG_KEYS}, "R": R.tolist(), "t": t.tolist()}
+        if m.sensor is not None:
+            sub["sensor"] = {**raw.get("sensor", {}), **m.sensor}
+        try:
+            cameras.append(RigCamera(m.name, R_rig, t_rig, validate_frame(path, sub, in_rig=True)))
+        except ConfigError as e:
+            for line in e.lines:
+                line = line.replace(f"{path}: camera.", f"{path}: {key}.").replace(f"{path}: camera:", f"{path}: {key}:")
+                if m.sensor is not None and any(line.startswith(f"{path}: sensor.{k}") for k in m.sensor):
+                    line = line.replace(f"{path}: sensor.", f"{path}: {key}.sensor.")
+                if line not in lines:
+                    lines.append(line)
+    if not lines and cameras[0].loaded.cfg.outputs.disparity and (len(cameras) != 2 or rectified_baseline(*cameras) is None):
+        lines.append(f"{path}: outputs.disparity: needs a rig of two rectified pinhole cameras (same K, no distortion or "
+                     "relative rotation, the second camera to the right along x)")
+    if lines:
+        raise ConfigError(lines)
+    first = cameras[0].loaded
+    loaded = LoadedConfig(path, first.cfg, raw, first.camera, first.scene)
+    loaded.rig = cameras
+    return loaded

@@ -66,6 +66,92 @@ class Frame:
     timings_s: dict = field(default_factory=dict)
 
 
+#: a board point is visible when the chief ray through its projection first hits
+#: the board within this fraction of the ray's length from the point
+BOARD_HIT_TOLERANCE = 1e-3
+
+
+def board_labels(scene, cam, engine, time_s: float = 0.0) -> Optional[dict]:
+    """The ``"boards"`` block of a frame's JSON, or ``None`` when the scene has no board.
+
+    Every labelled point of every board object (chessboard inner corners,
+    ChArUco corners, circle centres; :mod:`render.scene.boards`), in the
+    board frame and projected through the full camera model
+    (:meth:`render.camera.model.CameraModel.project`), at ``time_s`` (the
+    frame's start: the pose ``project`` uses).
+
+    A point is ``visible`` when it is inside the image (``-0.5 <= u <=
+    W - 0.5`` and likewise v: within the outer edges of the edge pixels)
+    and the chief ray through its projection (the same ray generator as the
+    render, :func:`render.engine.probe.first_hits`) first hits the board
+    itself, on its printed side, within :data:`BOARD_HIT_TOLERANCE` of the
+    ray's length from the point. Anything else in front of it (another
+    object), the board seen from behind, a point behind the camera or
+    outside it are not visible.
+
+    Parameters
+    ----------
+    scene : render.scene.description.Scene
+        The frame's scene (its objects' poses for this frame).
+    cam : render.camera.model.CameraModel
+    engine : render.engine.core.Engine
+        The loaded scene, posed like ``scene``, camera ``cam``.
+    time_s : float
+        Seconds since the frame's start.
+
+    Returns
+    -------
+    dict or None
+        ``{object name: {"shape", "instance_id", "board_to_world" (4x4),
+        "points_3d" (N x 3, m), "points_2d" (N x 2, px; null where the
+        model has no image of the point), "ids", "in_image", "visible"}}``.
+    """
+    from .scene import boards
+
+    objects = [(iid, obj) for iid, obj in enumerate(scene.objects, start=1) if boards.is_board(obj)]
+    if not objects:
+        return None
+    per_board = []
+    for iid, obj in objects:
+        world = boards.points_world(obj, time_s)
+        with np.errstate(all="ignore"):
+            uv = cam.project(world)
+        finite = np.all(np.isfinite(uv), axis=1)
+        inside = finite & (uv[:, 0] >= -0.5) & (uv[:, 0] <= cam.width - 0.5) & (uv[:, 1] >= -0.5) & (uv[:, 1] <= cam.height - 0.5)
+        per_board.append((iid, obj, world, uv, inside))
+    probe = np.concatenate([uv[inside] for _, _, _, uv, inside in per_board])
+    hits = None
+    if len(probe):
+        from .engine.probe import first_hits
+
+        hits = first_hits(engine, probe, time_s)
+    out, start = {}, 0
+    for iid, obj, world, uv, inside in per_board:
+        visible = np.zeros(len(world), bool)
+        n = int(inside.sum())
+        if n:
+            sl = slice(start, start + n)
+            start += n
+            to_world = boards.board_to_world(obj, time_s)
+            printed_normal = -to_world[:3, 2]  # the board frame's z points into the board
+            length = np.linalg.norm(world[inside] - hits.origin[sl], axis=1)
+            with np.errstate(invalid="ignore"):
+                near = np.linalg.norm(hits.point[sl] - world[inside], axis=1) <= BOARD_HIT_TOLERANCE * length
+            facing = hits.direction[sl] @ printed_normal < 0
+            visible[inside] = (hits.instance_id[sl] == iid) & near & facing
+        out[obj.name] = {
+            "shape": obj.shape,
+            "instance_id": iid,
+            "board_to_world": boards.board_to_world(obj, time_s).tolist(),
+            "points_3d": boards.points_3d(obj).tolist(),
+            "points_2d": [[float(a), float(b)] if ok else None for (a, b), ok in zip(uv, np.all(np.isfinite(uv), axis=1))],
+            "ids": [int(k) for k in boards.ids(obj)],
+            "in_image": inside.tolist(),
+            "visible": visible.tolist(),
+        }
+    return out
+
+
 def film_weights(spec: KernelSpec) -> Optional[tuple[np.ndarray, np.ndarray]]:
     """``(wavelengths_nm, weights (3, n))`` of the spectral film a spec compiles, or ``None``."""
     if not spec.spectral_film:
@@ -102,7 +188,7 @@ class FramePipeline:
         self.load_s = time.perf_counter() - t0
 
     def frame(self, loaded: LoadedConfig, frame_index: int = 0, progress: Optional[Callable[[int, int], None]] = None,
-              extra_metadata: Optional[dict] = None) -> Frame:
+              extra_metadata: Optional[dict] = None, camera_index: int = 0) -> Frame:
         """Render ``loaded`` (same scene, any camera the kernel admits) into a :class:`Frame`.
 
         Parameters
@@ -116,11 +202,13 @@ class FramePipeline:
             ``progress(done, total)`` after each rendered tile.
         extra_metadata : dict, optional
             Merged into the metadata (a dataset's sampled values).
+        camera_index : int
+            The camera of a rig: its seeds (:class:`~render.seeds.FrameSeeds`).
         """
         cfg, cam = loaded.cfg, loaded.camera
         engine = self.engine
         timings = {}
-        seeds = FrameSeeds(cfg.seed, frame_index)
+        seeds = FrameSeeds(cfg.seed, frame_index, camera_index)
         engine.set_camera(cam, loaded.exposure_s, loaded.line_time_s)
         auto_info = None
         if cfg.sensor is not None and cfg.sensor.exposure_s == "auto" and engine.timed:
@@ -141,6 +229,7 @@ class FramePipeline:
         timings["render"] = time.perf_counter() - t0
         t0 = time.perf_counter()
         gt = engine.ground_truth()
+        board_block = board_labels(loaded.scene, cam, engine) if loaded.scene is not None else None
         timings["ground_truth"] = time.perf_counter() - t0
 
         meta = {
@@ -157,6 +246,8 @@ class FramePipeline:
                        **engine.slice_metadata()},
             "scene": {"file": cfg.scene.file, "objects": engine.object_names},
         }
+        if board_block is not None:
+            meta["boards"] = board_block
         from .engine.setup import versions
 
         meta["versions"] = versions()
@@ -253,6 +344,8 @@ def write_frame(frame: Frame, folder: str | Path, stem: Optional[str] = None) ->
         ch = {"R": radiance[..., 0], "G": radiance[..., 1], "B": radiance[..., 2], "Z": gt["Z"],
               "distance.T": gt["distance"], "normal.X": gt["normal"][..., 0], "normal.Y": gt["normal"][..., 1],
               "normal.Z": gt["normal"][..., 2], "mask.ID": gt["id"]}
+        if outputs.disparity and "disparity" in gt:
+            ch["disparity"] = gt["disparity"]
         if outputs.mc_error and frame.mc_error is not None:
             ch.update({f"mc_error.{c}": frame.mc_error[..., i] for i, c in enumerate("RGB")})
         files["exr"] = out_dir / f"{stem}.exr"

@@ -23,11 +23,17 @@ class FrameSeeds:
         The config's root seed.
     frame_index : int
         0 for a single image; the frame number in a dataset.
+    camera_index : int
+        The camera of a rig (0 for a single camera): camera ``i > 0`` draws from
+        ``SeedSequence([seed, frame_index, i])``, so every camera of a rig sees
+        the same instant with noise of its own.
     """
 
-    def __init__(self, seed: int, frame_index: int = 0):
+    def __init__(self, seed: int, frame_index: int = 0, camera_index: int = 0):
         self.seed, self.frame_index = int(seed), int(frame_index)
-        render_ss, noise_ss = np.random.SeedSequence([self.seed, self.frame_index]).spawn(2)
+        # a rig's first camera has the frame's own streams; camera i > 0 its own, independent ones
+        entropy = [self.seed, self.frame_index] + ([int(camera_index)] if camera_index else [])
+        render_ss, noise_ss = np.random.SeedSequence(entropy).spawn(2)
         self._render_ss, self._noise_ss = render_ss, noise_ss
 
     def mitsuba(self, passes: int) -> list[int]:

@@ -28,7 +28,7 @@ LAYERS = [
     {"isp"},
     {"scene"},
     {"engine"},
-    {"config", "frame", "auto_spp"},
+    {"config", "frame", "auto_spp", "rig"},
     {"dof", "dataset"},
     {"api", "cli", "__init__"},
 ]

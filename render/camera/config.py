@@ -21,6 +21,8 @@ class LensCfg(Strict):
 
 
 class DistortionCfg(Strict):
+    """OpenCV's coefficients; for ``model = "fisheye"`` ``k1..k4`` are ``cv2.fisheye``'s and the rest must be 0."""
+
     k1: float = 0.0
     k2: float = 0.0
     p1: float = 0.0
@@ -37,7 +39,7 @@ class MotionCfg(Strict):
 
 
 class CameraCfg(Strict):
-    model: Literal["pinhole", "thin_lens", "orthographic"] = "pinhole"
+    model: Literal["pinhole", "thin_lens", "orthographic", "fisheye", "equirectangular"] = "pinhole"
     width: Annotated[int, Field(ge=1, le=MAX_SIDE_PX)] = 640
     height: Annotated[int, Field(ge=1, le=MAX_SIDE_PX)] = 480
     # intrinsics, one of three groups (see render.camera.intrinsics)
@@ -51,6 +53,8 @@ class CameraCfg(Strict):
     fov_deg: Optional[Annotated[float, Field(gt=0, lt=180)]] = None
     #: orthographic only: metres on the object per pixel (square pixels)
     metres_per_pixel: Optional[PositiveFloat] = None
+    #: fisheye only: full angle of the image circle (default 180; rays beyond half of it are black)
+    image_circle_deg: Optional[Annotated[float, Field(gt=0, le=360)]] = None
     # extrinsics: position + look_at [+ up]  or  R + t (world -> camera, OpenCV)
     position: Optional[Vec3] = None
     look_at: Optional[Vec3] = None

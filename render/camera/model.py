@@ -14,6 +14,13 @@ Intrinsics come from one of three groups of keys:
 
 Orthographic cameras take ``metres_per_pixel`` instead; their ``K`` is the
 affine ``[[1/m, 0, cx], [0, 1/m, cy], [0, 0, 1]]`` (``u = X/m + cx``).
+
+A fisheye (``cv2.fisheye``) takes ``fx`` [...] or ``focal_length_mm`` + a
+sensor (``fx = f / p``: the equidistant image radius ``r = f theta`` when
+``k1..k4`` are 0), ``[camera.distortion] k1 k2 k3 k4`` and
+``image_circle_deg``. An equirectangular camera takes no intrinsics: its
+``K`` maps longitude and latitude onto the image
+(:mod:`render.camera.projection`).
 """
 
 from __future__ import annotations
@@ -27,7 +34,7 @@ import numpy as np
 from ..errors import KeyedError
 from ..validation import MAX_PIXELS
 from . import thin_lens
-from .distortion import inverse_error_px, is_identity
+from .distortion import fisheye_fold_deg, fisheye_inverse_error_px, fisheye_theta, fisheye_theta_d, inverse_error_px, is_identity
 from .extrinsics import camera_centre, check_rotation, look_at
 from .projection import project_points, world_to_camera
 
@@ -36,6 +43,10 @@ if TYPE_CHECKING:
 
 #: the inverse distortion must reproduce every pixel to this accuracy
 MAX_UNDISTORT_ERROR_PX = 1e-3
+#: full angle of a fisheye's image circle when camera.image_circle_deg is not given
+DEFAULT_IMAGE_CIRCLE_DEG = 180.0
+#: the intrinsics keys, each refused by the equirectangular model
+_INTRINSICS_KEYS = ("fx", "fy", "cx", "cy", "skew", "focal_length_mm", "sensor_width_mm", "fov_deg", "metres_per_pixel")
 
 
 @dataclass
@@ -44,13 +55,15 @@ class CameraModel:
 
     Attributes
     ----------
-    model : {"pinhole", "thin_lens", "orthographic"}
+    model : {"pinhole", "thin_lens", "orthographic", "fisheye", "equirectangular"}
     width, height : int
         Pixels.
     K : (3, 3) ndarray
-        Intrinsics in pixels (OpenCV); for a thin lens the focused one.
-    dist : (8,) ndarray
-        ``(k1, k2, p1, p2, k3, k4, k5, k6)``.
+        Intrinsics in pixels (OpenCV); for a thin lens the focused one; for
+        the equirectangular model the map of (longitude, latitude) to pixels.
+    dist : ndarray
+        ``(k1, k2, p1, p2, k3, k4, k5, k6)``; fisheye: ``(k1, k2, k3, k4)``
+        (``cv2.fisheye``'s ``D``); equirectangular: empty.
     R, t : (3, 3), (3,) ndarray
         World to camera, OpenCV axes, metres.
     focal_length_m, f_number, focus_distance_m : float or None
@@ -64,6 +77,9 @@ class CameraModel:
         ``fx = s_i / pitch`` follows its focus (:meth:`with_lens`).
     linear_velocity_mps, angular_velocity_radps : (3,) ndarray
         Constant camera motion during the frame, world frame.
+    image_circle_deg : float or None
+        Fisheye: full angle of the image circle (rays beyond half of it are
+        black); ``None`` for the other models.
     """
 
     model: str
@@ -81,6 +97,7 @@ class CameraModel:
     intrinsics: str = "fx"
     linear_velocity_mps: np.ndarray = field(default_factory=lambda: np.zeros(3))
     angular_velocity_radps: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    image_circle_deg: float | None = None
 
     @property
     def fx(self) -> float:
@@ -105,6 +122,13 @@ class CameraModel:
     @property
     def has_distortion(self) -> bool:
         return not is_identity(self.dist)
+
+    @property
+    def image_circle_radius(self) -> float:
+        """Fisheye: ``theta_d`` at half the image circle (normalised radius); ``inf`` for the other models."""
+        if self.model != "fisheye":
+            return math.inf
+        return float(fisheye_theta_d(math.radians(self.image_circle_deg) / 2.0, self.dist))
 
     @property
     def has_motion(self) -> bool:
@@ -142,18 +166,45 @@ class CameraModel:
         return project_points(np.atleast_2d(points_w), self.R, self.t, self.K, self.dist if self.has_distortion else None, self.model)
 
     def depth(self, points_w: ArrayLike) -> np.ndarray:
-        """Camera-frame z (metres) of world points, shape (N,)."""
-        return world_to_camera(np.atleast_2d(points_w), self.R, self.t)[:, 2]
+        """What the Z channel holds for world points, shape (N,): camera-frame z (metres).
+
+        Equirectangular: the distance from the camera centre (there is no
+        image plane, docs/ground_truth.md).
+        """
+        pc = world_to_camera(np.atleast_2d(points_w), self.R, self.t)
+        if self.model == "equirectangular":
+            return np.linalg.norm(pc, axis=1)
+        return pc[:, 2]
 
     def fov_deg(self) -> tuple[float, float]:
-        """Horizontal and vertical field of view across the pixel edges (degrees, undistorted)."""
+        """Horizontal and vertical field of view across the pixel edges (degrees, undistorted).
+
+        Fisheye: the angles seen at the ends of the image's centre row and
+        column, each at most half the image circle. Equirectangular: 360 x 180.
+        """
         fx, cx, fy, cy = self.K[0, 0], self.K[0, 2], self.K[1, 1], self.K[1, 2]
+        if self.model == "equirectangular":
+            return 360.0, 180.0
+        if self.model == "fisheye":
+            half = math.radians(self.image_circle_deg) / 2.0
+
+            def angle(rd: float) -> float:
+                return half if rd >= self.image_circle_radius else float(fisheye_theta(rd, self.dist))
+
+            h = angle((cx + 0.5) / fx) + angle((self.width - 0.5 - cx) / fx)
+            v = angle((cy + 0.5) / fy) + angle((self.height - 0.5 - cy) / fy)
+            return math.degrees(h), math.degrees(v)
         h = math.atan((cx + 0.5) / fx) + math.atan((self.width - 0.5 - cx) / fx)
         v = math.atan((cy + 0.5) / fy) + math.atan((self.height - 0.5 - cy) / fy)
         return math.degrees(h), math.degrees(v)
 
     def dist_opencv(self) -> list[float]:
-        """Coefficients in OpenCV order: 5 of them, or 8 with rational terms."""
+        """Coefficients in OpenCV order: 5 of them, or 8 with rational terms.
+
+        Fisheye: ``cv2.fisheye``'s 4 ``(k1, k2, k3, k4)``; equirectangular: none.
+        """
+        if self.model in ("fisheye", "equirectangular"):
+            return [float(c) for c in self.dist]
         n = 8 if np.any(self.dist[5:]) else 5
         return [float(c) for c in self.dist[:n]]
 
@@ -182,6 +233,8 @@ class CameraModel:
         }
         if self.metres_per_pixel is not None:
             out["metres_per_pixel"] = self.metres_per_pixel
+        if self.image_circle_deg is not None:
+            out["image_circle_deg"] = self.image_circle_deg
         if self.has_motion:
             out["motion"] = {
                 "linear_velocity_mps": self.linear_velocity_mps.tolist(),
@@ -222,6 +275,12 @@ def _intrinsics(cam, sensor, f, s_o):
         ("fov_deg", cam.fov_deg is not None),
         ("metres_per_pixel", cam.metres_per_pixel is not None),
     ) if present]
+    if cam.model == "equirectangular":
+        given = [k for k in _INTRINSICS_KEYS if (cam.skew != 0.0 if k == "skew" else getattr(cam, k) is not None)]
+        if given:
+            raise KeyedError(f"camera.{given[0]}", "an equirectangular camera takes no intrinsics: longitude spans the width and latitude the height, so K follows from width and height")
+        K = np.array([[W / (2.0 * math.pi), 0.0, (W - 1) / 2.0], [0.0, H / math.pi, (H - 1) / 2.0], [0.0, 0.0, 1.0]])
+        return K, None, "image_size"
     if cam.fy is not None and cam.fx is None:
         raise KeyedError("camera.fy", "needs camera.fx")
     if cam.model == "orthographic":
@@ -235,6 +294,8 @@ def _intrinsics(cam, sensor, f, s_o):
             raise KeyedError("camera.metres_per_pixel", "only for the orthographic model")
         if not groups and cam.model == "thin_lens" and (cam.focal_length_mm is not None or f is not None):
             groups = ["focal_length_mm"]
+        if cam.model == "fisheye" and "fov_deg" in groups:
+            raise KeyedError("camera.fov_deg", "a fisheye's field of view is camera.image_circle_deg: give its focal length as fx [fy cx cy skew] or focal_length_mm + sensor_width_mm")
         one_set = "give exactly one set of intrinsics: fx [fy cx cy skew], focal_length_mm + sensor_width_mm, or fov_deg"
         if not groups:
             raise KeyedError("camera", f"{one_set} (got none)")
@@ -320,7 +381,16 @@ def camera_from_config(cfg: Any) -> CameraModel:
         R, t = _extrinsics(cam)
     d = cam.distortion
     dist = np.array([d.k1, d.k2, d.p1, d.p2, d.k3, d.k4, d.k5, d.k6], float)
-    if not is_identity(dist):
+    circle = None
+    if cam.image_circle_deg is not None and cam.model != "fisheye":
+        raise KeyedError("camera.image_circle_deg", f"only for the fisheye model (model is {cam.model!r})")
+    if cam.model == "fisheye":
+        dist, circle = _fisheye(cam, K)
+    elif cam.model == "equirectangular":
+        if not is_identity(dist):
+            raise KeyedError("camera.distortion", "an equirectangular camera has no lens distortion")
+        dist = np.zeros(0)
+    elif not is_identity(dist):
         if cam.model == "orthographic":
             raise KeyedError("camera.distortion", "lens distortion applies to perspective cameras only")
         # a grid of at most ~512 points across (edges always included) keeps this check
@@ -337,5 +407,32 @@ def camera_from_config(cfg: Any) -> CameraModel:
         model=cam.model, width=cam.width, height=cam.height, K=K, dist=dist, R=R, t=t,
         focal_length_m=f, f_number=N, focus_distance_m=s_o,
         metres_per_pixel=cam.metres_per_pixel, pixel_pitch_m=pitch, intrinsics=group,
-        linear_velocity_mps=lin, angular_velocity_radps=ang,
+        linear_velocity_mps=lin, angular_velocity_radps=ang, image_circle_deg=circle,
     )
+
+
+def _fisheye(cam, K):
+    """``cv2.fisheye``'s ``(k1, k2, k3, k4)`` and the image circle (degrees) of a fisheye config.
+
+    Raises
+    ------
+    KeyedError
+        ``camera.distortion.p1`` (``p2``, ``k5``, ``k6``): not fisheye
+        coefficients; ``camera.distortion``: ``theta_d`` not monotonic inside
+        the image circle, or its inverse not converging there.
+    """
+    d = cam.distortion
+    for name in ("p1", "p2", "k5", "k6"):
+        if getattr(d, name) != 0.0:
+            raise KeyedError(f"camera.distortion.{name}", "the fisheye model (cv2.fisheye, Kannala-Brandt) has only k1, k2, k3, k4")
+    dist = np.array([d.k1, d.k2, d.k3, d.k4], float)
+    circle = float(cam.image_circle_deg) if cam.image_circle_deg is not None else DEFAULT_IMAGE_CIRCLE_DEG
+    half = math.radians(circle) / 2.0
+    fold = fisheye_fold_deg(dist, half)
+    if fold is not None:
+        raise KeyedError("camera.distortion", f"theta_d = theta (1 + k1 theta^2 + k2 theta^4 + k3 theta^6 + k4 theta^8) is not monotonic "
+                         f"inside the image circle: it stops growing at theta = {fold:.4g} deg, inside half of camera.image_circle_deg = {circle:g}")
+    err = fisheye_inverse_error_px(K, dist, half)
+    if not err <= MAX_UNDISTORT_ERROR_PX:
+        raise KeyedError("camera.distortion", f"cannot be inverted inside the image circle (round-trip error {err:.3g} px: Newton's method does not converge)")
+    return dist, circle

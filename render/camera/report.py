@@ -18,12 +18,16 @@ def optics(cam: CameraModel) -> dict:
     For a thin lens the circle of confusion is one pixel: its size on the
     sensor is the pitch ``p = s_i / fx`` (the one the image really has), and
     near/far limits and hyperfocal distance follow the standard formulas
-    (:func:`render.camera.thin_lens.dof_limits`).
+    (:func:`render.camera.thin_lens.dof_limits`). A fisheye adds its image
+    circle (degrees, and its radius in pixels along x and y).
     """
     h, v = cam.fov_deg()
     out = {"model": cam.model, "size_px": [cam.width, cam.height], "K": cam.K.tolist(),
            "fov_deg": {"horizontal": h, "vertical": v}, "dist": cam.dist_opencv(),
            "centre_m": cam.centre.tolist()}
+    if cam.model == "fisheye":
+        r = cam.image_circle_radius
+        out["image_circle"] = {"deg": cam.image_circle_deg, "radius_px": [r * cam.fx, r * cam.fy]}
     if cam.model == "thin_lens":
         f, N, s_o = cam.focal_length_m, cam.f_number, cam.focus_distance_m
         s_i = thin_lens.image_distance(f, s_o)
@@ -44,14 +48,26 @@ def describe(loaded: Any) -> str:
     cam = loaded.camera
     o = optics(cam)
     K = np.asarray(o["K"])
+    k_line = f"K            fx {K[0, 0]:.4f}  fy {K[1, 1]:.4f}  cx {K[0, 2]:.4f}  cy {K[1, 2]:.4f}  skew {K[0, 1]:.4g}"
+    fov_line = f"fov          horizontal {o['fov_deg']['horizontal']:.3f} deg, vertical {o['fov_deg']['vertical']:.3f} deg"
+    if cam.model == "equirectangular":
+        k_line += " (px per radian of longitude, latitude)"
+    elif cam.model == "fisheye":
+        k_line += f" (cv2.fisheye alpha {K[0, 1] / K[0, 0]:.4g})"
+        fov_line += " (along the centre row and column)"
+    else:
+        fov_line += " (undistorted)"
     lines = [
         f"{loaded.path}: ok",
         f"camera       {cam.model}, {cam.width} x {cam.height} px",
-        f"K            fx {K[0, 0]:.4f}  fy {K[1, 1]:.4f}  cx {K[0, 2]:.4f}  cy {K[1, 2]:.4f}  skew {K[0, 1]:.4g}",
-        f"fov          horizontal {o['fov_deg']['horizontal']:.3f} deg, vertical {o['fov_deg']['vertical']:.3f} deg (undistorted)",
-        f"distortion   {o['dist']}",
+        k_line,
+        fov_line,
+        f"distortion   {o['dist']}" + (" (cv2.fisheye k1 k2 k3 k4)" if cam.model == "fisheye" else ""),
         f"centre       {', '.join(f'{c:.4f}' for c in o['centre_m'])} m (world)",
     ]
+    if "image_circle" in o:
+        c = o["image_circle"]
+        lines.append(f"image circle {c['deg']:g} deg, radius {c['radius_px'][0]:.2f} x {c['radius_px'][1]:.2f} px (black outside)")
     if "lens" in o:
         L = o["lens"]
         far = "infinity" if L["far_m"] == float("inf") else f"{L['far_m']:.4f} m"

@@ -12,6 +12,15 @@ camera-to-world in OpenGL axes (x right, y up, z backwards), COLMAP's
 world-to-camera in OpenCV axes as a quaternion ``(qw, qx, qy, qz)`` and a
 translation. Neither format has skew or an orthographic camera: for such
 datasets ``transforms.json`` and ``colmap/`` are not written.
+
+A fisheye (``cv2.fisheye``'s ``k1..k4``) is ``OPENCV_FISHEYE`` in both
+(``fl_x fl_y cx cy k1 k2 k3 k4``; COLMAP ``fx fy cx cy k1 k2 k3 k4``; note
+that COLMAP, like ``cv2.fisheye.projectPoints``, projects through ``X / Z``
+and so cannot describe the part of a field beyond 90 degrees). An
+equirectangular camera is nerfstudio's ``EQUIRECTANGULAR`` (``fl_x = w / 2``,
+``fl_y = h``, ``cx = w / 2``, ``cy = h / 2``, the values nerfstudio's ray
+generator maps to longitude and latitude); COLMAP has no such model, so
+``colmap/`` is not written for it.
 """
 
 from __future__ import annotations
@@ -34,6 +43,8 @@ DEPTH_SCALE_MM = 1.0
 MAX_DEPTH_MM = 65535
 #: OpenCV -> OpenGL camera axes (flip y and z)
 CV_TO_GL = np.diag([1.0, -1.0, -1.0, 1.0])
+#: nerfstudio's camera_model of our models (the others: OPENCV)
+NERFSTUDIO_MODELS = {"fisheye": "OPENCV_FISHEYE", "equirectangular": "EQUIRECTANGULAR"}
 
 
 def depth_png_mm(path: str | Path, z_m: np.ndarray) -> None:
@@ -69,6 +80,23 @@ def rotation_to_quaternion(R: ArrayLike) -> np.ndarray:
     return -q if q[0] < 0 else q
 
 
+def views(record: dict) -> list[dict]:
+    """The images of one manifest record: itself, or for a rig one view per camera.
+
+    A view is ``{"frame_index", "camera", "files", "rig_camera"}`` with the
+    files of that camera (``frames/<camera>/<stem>.png``, ...) under their
+    plain kinds; ``rig_camera`` is the camera's name (``None`` without a rig).
+    COLMAP keeps every rig camera a camera of its own.
+    """
+    if "cameras" not in record:
+        return [dict(record, rig_camera=None)]
+    out = []
+    for name, cam in record["cameras"].items():
+        files = {k.split(".", 1)[1]: v for k, v in record["files"].items() if k.split(".", 1)[0] == name}
+        out.append({"frame_index": record["frame_index"], "camera": cam, "files": files, "rig_camera": name})
+    return out
+
+
 def _image_name(record) -> str:
     files = record["files"]
     return files["png"]["path"] if "png" in files else files["exr"]["path"]
@@ -85,6 +113,13 @@ def camera_to_world_gl(R: ArrayLike, t: ArrayLike) -> np.ndarray:
 
 def _intrinsics_ns(cam) -> dict:
     """Nerfstudio's intrinsics of one camera (principal point +0.5, see the module docstring)."""
+    if cam["model"] == "equirectangular":
+        w, h = cam["width"], cam["height"]
+        return {"fl_x": w / 2.0, "fl_y": float(h), "cx": w / 2.0, "cy": h / 2.0, "w": w, "h": h}
+    if cam["model"] == "fisheye":
+        K, d = np.asarray(cam["K"], float), list(cam["dist"])
+        return {"fl_x": K[0, 0], "fl_y": K[1, 1], "cx": K[0, 2] + 0.5, "cy": K[1, 2] + 0.5,
+                "w": cam["width"], "h": cam["height"], "k1": d[0], "k2": d[1], "k3": d[2], "k4": d[3]}
     K, d = np.asarray(cam["K"], float), list(cam["dist"]) + [0.0] * 3
     out = {"fl_x": K[0, 0], "fl_y": K[1, 1], "cx": K[0, 2] + 0.5, "cy": K[1, 2] + 0.5,
            "w": cam["width"], "h": cam["height"], "k1": d[0], "k2": d[1], "p1": d[2], "p2": d[3]}
@@ -97,7 +132,8 @@ def transforms_json(records: list[dict]) -> dict:
     """Nerfstudio's ``transforms.json``: shared intrinsics at the top, per-frame ones where they vary."""
     intr = [_intrinsics_ns(r["camera"]) for r in records]
     shared = all(i == intr[0] for i in intr)
-    out = {"camera_model": "OPENCV", **(intr[0] if shared else {})}
+    model = NERFSTUDIO_MODELS.get(records[0]["camera"]["model"], "OPENCV")
+    out = {"camera_model": model, **(intr[0] if shared else {})}
     frames = []
     for r, i in zip(records, intr):
         frame = {"file_path": _image_name(r), "transform_matrix": camera_to_world_gl(r["camera"]["R"], r["camera"]["t"]).tolist()}
@@ -114,6 +150,8 @@ def _colmap_camera(cam) -> tuple:
     """``(model, width, height, params)`` in COLMAP's convention (principal point +0.5)."""
     K, d = np.asarray(cam["K"], float), list(cam["dist"]) + [0.0] * 8
     base = [K[0, 0], K[1, 1], K[0, 2] + 0.5, K[1, 2] + 0.5]
+    if cam["model"] == "fisheye":
+        return "OPENCV_FISHEYE", cam["width"], cam["height"], tuple(base + d[:4])
     if any(d[4:8]):
         return "FULL_OPENCV", cam["width"], cam["height"], tuple(base + d[:8])
     return "OPENCV", cam["width"], cam["height"], tuple(base + d[:4])
@@ -128,9 +166,11 @@ def colmap_text(records: list[dict]) -> dict:
     cameras, cam_lines, img_lines = {}, [], []
     for image_id, r in enumerate(records, start=1):
         cam = _colmap_camera(r["camera"])
-        if cam not in cameras:
-            cameras[cam] = len(cameras) + 1
-            cam_lines.append(" ".join([str(cameras[cam]), cam[0], str(cam[1]), str(cam[2])] + [repr(float(p)) for p in cam[3]]))
+        key = (r.get("rig_camera"), cam)  # a rig's cameras stay apart even with equal intrinsics
+        if key not in cameras:
+            cameras[key] = len(cameras) + 1
+            cam_lines.append(" ".join([str(cameras[key]), cam[0], str(cam[1]), str(cam[2])] + [repr(float(p)) for p in cam[3]]))
+        cam = key
         q = rotation_to_quaternion(r["camera"]["R"])
         t = np.asarray(r["camera"]["t"], float)
         name = Path(_image_name(r)).relative_to("frames").as_posix()
@@ -185,11 +225,16 @@ def write_exports(root: Path, records: list[dict]) -> list[str]:
     root = Path(root)
     if not records:
         return []
-    _write_if_changed(root / "scene_camera.json", _json_text(scene_camera_json(records)))
+    records = [v for r in records for v in views(r)]  # a rig's frame is one image per camera
+    for name in dict.fromkeys(r["rig_camera"] for r in records):  # BOP: one scene per camera
+        mine = [r for r in records if r["rig_camera"] == name]
+        _write_if_changed(root / (f"scene_camera_{name}.json" if name else "scene_camera.json"), _json_text(scene_camera_json(mine)))
     cams = [r["camera"] for r in records]
     if any(c["model"] == "orthographic" or np.asarray(c["K"])[0][1] != 0 for c in cams):
         return ["transforms.json and colmap/ not written: nerfstudio and COLMAP have no skew and no orthographic camera"]
     _write_if_changed(root / "transforms.json", _json_text(transforms_json(records)))
+    if any(c["model"] == "equirectangular" for c in cams):
+        return ["colmap/ not written: COLMAP has no equirectangular camera model (transforms.json is nerfstudio's EQUIRECTANGULAR)"]
     for name, text in colmap_text(records).items():
         _write_if_changed(root / "colmap" / name, text)
     return []

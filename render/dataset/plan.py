@@ -30,6 +30,7 @@ from .spec import DatasetCfg
 FIXED_KEYS = {
     **COMPILED_KEYS,
     "scene.file": "the scene is loaded once per worker: make one dataset per scene",
+    "rig.cameras": "a rig's cameras are compiled into their kernels: make one dataset per rig",
     "seed": "every frame already has its own seed, SeedSequence([seed, frame])",
     "name": "the dataset has one name",
     "outputs": "every frame writes the same outputs",
@@ -77,9 +78,12 @@ class DatasetPlan:
         Number of frames.
     name : str
         The dataset's name (``name`` or the config file's stem).
-    kernel : render.engine.kernel.KernelSpec
-        The kernel that renders every frame: the motion and distortion
-        branches are on when any frame needs them, so no frame recompiles.
+    kernels : tuple of render.engine.kernel.KernelSpec
+        The kernel of each camera (one, or one per rig camera) that renders
+        every frame: the motion and distortion branches are on when any
+        frame needs them, so no frame recompiles.
+    cameras : tuple of str
+        The rig's camera names, or ``()`` for a single camera.
     varying_objects : tuple of int
         Instance ids of the objects that differ from frame 0 in some frame;
         every frame sets them (:meth:`Renderer.set_objects`) on a scene
@@ -96,7 +100,8 @@ class DatasetPlan:
     seed: int
     count: int
     name: str
-    kernel: KernelSpec
+    kernels: tuple
+    cameras: tuple
     varying_objects: tuple
     fingerprint: str
 
@@ -191,7 +196,7 @@ def plan_dataset(path: str | Path) -> DatasetPlan:
 
     base = {k: v for k, v in raw.items() if k != "dataset"}
     count = sampling.frame_count(ds)
-    first_scene, bad_frames, kernel, varying = None, [], None, set()
+    first_scene, bad_frames, kernels, varying = None, [], None, set()
     for index in range(count):
         values = sampling.frame_values(ds, cfg.seed, index)
         try:
@@ -207,9 +212,9 @@ def plan_dataset(path: str | Path) -> DatasetPlan:
         except KeyedError as e:
             bad_frames.append((index, values, [f"{path}: {e.key}: {e.message}"]))
             continue
-        spec = KernelSpec.of(loaded)
+        specs = [KernelSpec.of(c.loaded) for c in loaded.rig] if loaded.rig else [KernelSpec.of(loaded)]
         try:
-            kernel = spec if kernel is None else kernel.covering(spec)
+            kernels = specs if kernels is None else [k.covering(s) for k, s in zip(kernels, specs)]
         except ValueError as e:  # a value the kernel compiles, changed by a key that is not fixed
             raise ConfigError(f"{path}: dataset: frame {index}: {e}")
     if bad_frames:
@@ -217,5 +222,6 @@ def plan_dataset(path: str | Path) -> DatasetPlan:
 
     abs_path = path.resolve()
     return DatasetPlan(path=abs_path, raw=base, dataset=ds, seed=cfg.seed, count=count, name=cfg.name or path.stem,
-                       kernel=kernel, varying_objects=tuple(sorted(varying)),
+                       kernels=tuple(kernels), cameras=tuple(c.name for c in loaded.rig) if loaded.rig else (),
+                       varying_objects=tuple(sorted(varying)),
                        fingerprint=fingerprint(raw, Path(loaded.cfg.scene.file)))

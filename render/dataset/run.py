@@ -7,6 +7,7 @@ and the frame's manifest line follows once they are all on disk.
 
 from __future__ import annotations
 
+import json
 import sys
 import time
 from dataclasses import dataclass, field
@@ -129,6 +130,13 @@ def run_dataset(config: str | Path, out: Path | None, workers: int = 1, schedule
     from .exporters import write_exports
 
     summary.notes = write_exports(out, records)
+    if plan.cameras:  # the rig's geometry is the same in every frame: its intrinsics and relative poses
+        from ..io.metadata import write_json
+        from ..rig import rig_json
+
+        rig = rig_json(plan.frame(0)[1].rig)
+        if not (out / "rig.json").is_file() or json.loads((out / "rig.json").read_text()) != json.loads(json.dumps(rig)):
+            write_json(out / "rig.json", rig)
     summary.seconds = time.perf_counter() - t0
     return summary
 

@@ -3,7 +3,19 @@
 All three share one loop (:func:`run_frames`): at most a few jobs in flight
 per worker, results handled as they finish (in any order: a frame's files do
 not depend on who rendered it or when), a failed job retried up to
-``retries`` times and then reported with its frame, never dropped.
+``retries`` times and then reported with its frame, never dropped. Frames
+come from a :class:`Work` source: with other processes on the same folder it
+hands out only frames this process could claim, and the loop polls it every
+:data:`POLL_S` seconds while the others still hold frames (a process that
+dies lets go of its claims, and its frames are taken here).
+
+Failures that are not the frame's: a full or read-only disk
+(:class:`~render.errors.DiskError`) stops the run at once (the jobs in
+flight are finished first, nothing is retried); a Dask task whose worker
+died (SIGKILL, the OOM killer) is rescheduled by Dask's scheduler on other
+workers, and a frame that kept killing its workers (``KilledWorker``, after
+the scheduler's ``distributed.scheduler.allowed-failures``) is reported at
+once rather than sent to kill more.
 
 Local workers are spawned processes (Dr.Jit's LLVM threads do not survive a
 fork), each with ``cores / N`` Dr.Jit threads unless the config fixes
@@ -19,14 +31,14 @@ from __future__ import annotations
 import collections
 import concurrent.futures as cf
 import multiprocessing
-import os
 import signal
+import time
 from collections.abc import Callable, Iterable
 from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from ..errors import InputError
+from ..errors import DiskError, InputError
 from .worker import frame_job
 
 if TYPE_CHECKING:
@@ -38,6 +50,8 @@ RETRIES = 2
 RECYCLE_AFTER_FRAMES = 100
 #: jobs queued per worker, so that none waits for work
 JOBS_PER_WORKER = 2
+#: seconds between looks for frames that other processes let go of
+POLL_S = 0.5
 
 
 def _die_with_parent() -> None:
@@ -67,6 +81,9 @@ class _Inline:
             future.set_exception(e)
         return future
 
+    def drain(self, futures: Iterable[Any]) -> None:
+        pass
+
     def close(self) -> None:
         pass
 
@@ -87,6 +104,10 @@ class _Processes:
 
     def submit(self, fn: Callable[..., Any], *args: Any) -> cf.Future:
         return self.pool.submit(fn, *args)
+
+    def drain(self, futures: Iterable[Any]) -> None:
+        """Wait for jobs in flight (they write into the folder: never leave them half done)."""
+        cf.wait(list(futures))
 
     def restart(self) -> None:
         """After a worker died (a crash or the OOM killer): a fresh pool for the retries."""
@@ -112,9 +133,17 @@ class _Dask:
         self._wait = wait
         self.slots = JOBS_PER_WORKER * max(1, sum(self.client.nthreads().values()))
 
-    def wait(self, futures: Iterable[Any], return_when: str) -> Any:
+    def wait(self, futures: Iterable[Any], timeout: float | None = None, return_when: str = cf.FIRST_COMPLETED) -> Any:
+        futures = list(futures)
         with self.client.as_current():  # distributed.wait looks for the current client
-            return self._wait(list(futures), return_when=return_when)
+            try:
+                return self._wait(futures, timeout=timeout, return_when=return_when)
+            except TimeoutError:
+                return set(), set(futures)
+
+    def drain(self, futures: Iterable[Any]) -> None:
+        """The client writes the files: jobs in flight on the cluster can simply be dropped."""
+        self.client.cancel(list(futures))
 
     def submit(self, fn: Callable[..., Any], *args: Any) -> Any:
         return self.client.submit(fn, *args, pure=False)
@@ -124,10 +153,48 @@ class _Dask:
 
 
 def threads_per_worker(config_threads: int, workers: int) -> int | None:
-    """Dr.Jit threads for each of ``workers`` local processes (the config's value when it sets one)."""
+    """Dr.Jit threads for each of ``workers`` local processes: a share of the CPUs this process may use.
+
+    ``None`` when the config sets ``render.threads`` (then that value, at
+    most the CPUs a worker may use).
+    """
     if config_threads:
         return None
-    return max(1, (os.cpu_count() or 1) // workers)
+    from ..engine.setup import available_cpus
+
+    return max(1, available_cpus() // workers)
+
+
+class Work:
+    """The frames to render, in order, with nothing shared: every frame is this process's.
+
+    :func:`run_frames` asks :meth:`take` for the next frame, reports with
+    :meth:`done` (its manifest line is written) or :meth:`give_up`, and
+    polls while :meth:`waiting`. :class:`render.dataset.run.SharedWork` hands
+    out only frames that no other process renders.
+    """
+
+    def __init__(self, indices: Iterable[int]):
+        self.todo = collections.deque(indices)
+
+    def take(self) -> int | None:
+        """The next frame to render now, or ``None``."""
+        return self.todo.popleft() if self.todo else None
+
+    def waiting(self) -> bool:
+        """Whether frames remain that other processes hold (ask :meth:`take` again later)."""
+        return False
+
+    def done(self, index: int) -> None:
+        pass
+
+    def give_up(self, index: int) -> None:
+        pass
+
+
+def _killed_worker(error: BaseException) -> bool:
+    """Dask's verdict on a task whose workers kept dying while running it."""
+    return type(error).__name__ == "KilledWorker"
 
 
 def make_executor(workers: int = 1, scheduler: str | None = None, recycle_after: int = RECYCLE_AFTER_FRAMES) -> _Inline | _Processes | _Dask:
@@ -139,24 +206,36 @@ def make_executor(workers: int = 1, scheduler: str | None = None, recycle_after:
     return _Inline()
 
 
-def run_frames(executor: _Inline | _Processes | _Dask, plan: DatasetPlan, indices: Iterable[int], out_root: Path,
+def run_frames(executor: _Inline | _Processes | _Dask, plan: DatasetPlan, work: Work | Iterable[int], out_root: Path,
                on_result: Callable[[dict], None], on_failure: Callable[[int, BaseException], None], retries: int = RETRIES,
-               recycle_after: int = RECYCLE_AFTER_FRAMES) -> None:
-    """Render ``indices`` of ``plan`` on ``executor``.
+               recycle_after: int = RECYCLE_AFTER_FRAMES, poll_s: float = POLL_S) -> None:
+    """Render the frames of ``work`` on ``executor``.
 
     Parameters
     ----------
     executor
         From :func:`make_executor`.
     plan : render.dataset.plan.DatasetPlan
-    indices : iterable of int
+    work : Work or iterable of int
+        Where the frames come from (a plain list: all of them, in order).
     out_root : pathlib.Path
         The dataset folder (local workers write into it; Dask workers return bytes).
     on_result : callable
         ``on_result(record)`` for every finished frame, in the order they finish.
     on_failure : callable
-        ``on_failure(index, exception)`` once a frame has failed ``retries + 1`` times.
+        ``on_failure(index, exception)`` once a frame has failed ``retries + 1`` times
+        (or killed its Dask workers, see the module's docstring).
+    poll_s : float
+        Seconds between looks at frames that other processes hold.
+
+    Raises
+    ------
+    DiskError
+        A write failed on a full or read-only disk: after the jobs in
+        flight ended, without retrying anything.
     """
+    if not isinstance(work, Work):
+        work = Work(work)
     if isinstance(executor, _Dask):  # the files come back; the workers reload their scene every recycle_after frames
         args = (None, None, recycle_after)
     elif isinstance(executor, _Processes):  # replaced after recycle_after frames (max_tasks_per_child)
@@ -164,36 +243,65 @@ def run_frames(executor: _Inline | _Processes | _Dask, plan: DatasetPlan, indice
         args = (str(out_root), threads, None)
     else:  # this process reloads its scene every recycle_after frames
         args = (str(out_root), None, recycle_after)
-    pending = collections.deque(indices)
+    retry = collections.deque()  # frames this process still holds, to try again
     attempts = collections.Counter()
     running = {}
+    fatal = None
+
+    def failed(index: int, error: BaseException) -> None:
+        if isinstance(error, DiskError) or fatal is not None:
+            work.give_up(index)
+            return
+        attempts[index] += 1
+        if attempts[index] > retries or _killed_worker(error):
+            work.give_up(index)
+            on_failure(index, error)
+        else:
+            retry.append(index)
+
     try:
-        while pending or running:
-            while pending and len(running) < executor.slots:
-                index = pending.popleft()
+        while True:
+            while fatal is None and len(running) < executor.slots:
+                index = retry.popleft() if retry else work.take()
+                if index is None:
+                    break
                 running[executor.submit(frame_job, plan, index, *args)] = index
-            done, _ = executor.wait(running, return_when=cf.FIRST_COMPLETED)
+            if not running:
+                if fatal is None and work.waiting():
+                    time.sleep(poll_s)
+                    continue
+                break
+            timeout = poll_s if fatal is None and work.waiting() and len(running) < executor.slots else None
+            done, _ = executor.wait(running, timeout=timeout, return_when=cf.FIRST_COMPLETED)
             broken = False
             for future in done:
                 index = running.pop(future)
                 error = future.exception()
                 if error is None:
-                    on_result(future.result())
+                    try:
+                        on_result(future.result())
+                    except DiskError as e:
+                        fatal = fatal or e
+                        work.give_up(index)
+                        continue
+                    work.done(index)
                     continue
+                if isinstance(error, DiskError):
+                    fatal = fatal or error
                 broken = broken or isinstance(error, BrokenProcessPool)
-                attempts[index] += 1
-                if attempts[index] > retries:
-                    on_failure(index, error)
-                else:
-                    pending.append(index)
+                failed(index, error)
             if broken:  # every job in flight died with the pool: count them as attempts too
                 for index in running.values():
-                    attempts[index] += 1
-                    if attempts[index] > retries:
-                        on_failure(index, BrokenProcessPool("a worker process died"))
-                    else:
-                        pending.append(index)
+                    failed(index, BrokenProcessPool("a worker process died"))
                 running.clear()
                 executor.restart()
+            if fatal is not None and running:  # let the jobs in flight end (their writes are all or nothing)
+                executor.drain(running)
+        if fatal is not None:
+            raise fatal
     finally:
+        for index in running.values():
+            work.give_up(index)
+        for index in retry:
+            work.give_up(index)
         executor.close()

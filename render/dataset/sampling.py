@@ -68,7 +68,8 @@ def frame_count(ds: DatasetCfg) -> int:
 def frame_values(ds: DatasetCfg, seed: int, index: int) -> dict:
     """Dotted key -> value for frame ``index``: sweep point, then draws.
 
-    An orbit adds ``camera.look_at`` (its target) after ``camera.position``.
+    An orbit adds ``camera.look_at`` (its target) after ``camera.position``
+    (``rig.look_at`` after ``rig.position``).
     """
     values = {}
     if ds.sweep:
@@ -81,7 +82,7 @@ def frame_values(ds: DatasetCfg, seed: int, index: int) -> dict:
     for key, spec in ds.vary.items():
         values[key] = draw(spec, seeds.vary_rng(key))
         if spec.orbit is not None:
-            values["camera.look_at"] = [float(v) for v in spec.orbit.target]
+            values[key.rsplit(".", 1)[0] + ".look_at"] = [float(v) for v in spec.orbit.target]
     return values
 
 

@@ -13,7 +13,7 @@ Every key of ``vary`` and ``sweep`` is a dotted config key (quoted in TOML,
 ``choice = [a, b, ...]``
     One of the values, each with the same probability (any TOML values).
 ``orbit = { target, radius, azimuth_deg, elevation_deg }``
-    Only for ``camera.position``: a point on a spherical cap around
+    Only for ``camera.position`` (or a rig body's ``rig.position``, which then sets ``rig.look_at``): a point on a spherical cap around
     ``target`` (metres), uniform in azimuth and in *area* on the cap
     (sin(elevation) uniform), at a distance uniform in ``radius`` (metres).
     Each of ``radius``, ``azimuth_deg`` and ``elevation_deg`` is a number
@@ -79,6 +79,8 @@ class Orbit(Strict):
 
 
 DISTRIBUTIONS = ("uniform", "log_uniform", "normal", "choice", "orbit")
+#: the keys an orbit may place (it also sets the matching look_at)
+ORBIT_KEYS = ("camera.position", "rig.position")
 
 
 class Vary(Strict):
@@ -126,9 +128,10 @@ class DatasetCfg(Strict):
         if self.frames is None and not self.sweep:
             raise ValueError("give frames (or a sweep, whose grid sets the number of frames)")
         for key, v in self.vary.items():
-            if v.orbit is not None and key != "camera.position":
-                raise ValueError(f"orbit places the camera: use it for 'camera.position' (got {key!r})")
-        if "camera.position" in self.vary and self.vary["camera.position"].orbit is not None:
-            if "camera.look_at" in self.vary or "camera.look_at" in self.sweep:
-                raise ValueError("camera.look_at is set by the orbit of camera.position: do not vary it too")
+            if v.orbit is not None and key not in ORBIT_KEYS:
+                raise ValueError(f"orbit places the camera: use it for 'camera.position' or a rig's 'rig.position' (got {key!r})")
+        for key in ORBIT_KEYS:
+            target = key.rsplit(".", 1)[0] + ".look_at"
+            if key in self.vary and self.vary[key].orbit is not None and (target in self.vary or target in self.sweep):
+                raise ValueError(f"{target} is set by the orbit of {key}: do not vary it too")
         return self

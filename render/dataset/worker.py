@@ -25,6 +25,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from ..frame import write_frame
+from ..io.atomic import all_or_nothing
 from .exporters import depth_png_mm
 from .plan import stem as frame_stem
 
@@ -41,13 +42,16 @@ class _State:
     def __init__(self, plan, threads):
         from ..frame import FramePipeline
 
+        from ..engine.setup import set_default_threads
+
         _, loaded = plan.frame(0)
         self.fingerprint = plan.fingerprint
-        self.pipeline = FramePipeline(loaded, plan.kernel)
-        if threads:  # a worker's share of the cores; the metadata keeps the config's value
-            from ..engine.setup import start
-
-            start(loaded.cfg.render.variant, threads)
+        # a local worker's share of the CPUs, set before the first scene loads: Embree must never
+        # see the thread pool change under it (the metadata keeps the config's value)
+        set_default_threads(threads)
+        # one loaded scene per camera (a rig's cameras differ in size and model: kernels of their own)
+        per_camera = [c.loaded for c in loaded.rig] if loaded.rig else [loaded]
+        self.pipelines = [FramePipeline(cam, spec) for cam, spec in zip(per_camera, plan.kernels)]
         self.frames = 0
 
 
@@ -59,6 +63,20 @@ def _renderer(plan, threads, recycle_after):
     if _state is None:
         _state = _State(plan, threads)
     return _state
+
+
+def _scratch() -> str | None:
+    """Where a Dask worker puts a frame's files before sending them: its own local directory.
+
+    Dask removes the directory of a worker that died (a SIGKILL mid-frame),
+    so nothing is left behind in the system's temporary folder.
+    """
+    try:
+        from distributed import get_worker
+
+        return get_worker().local_directory
+    except (ImportError, ValueError, AttributeError):  # not on a Dask worker
+        return None
 
 
 def _sha256(path: Path) -> str:
@@ -87,7 +105,9 @@ def frame_job(plan: DatasetPlan, index: int, out_root: str | Path | None = None,
     -------
     dict
         The frame's manifest record (``stem``, ``frame_index``, ``seed``,
-        ``frame_seed``, ``sampled``, ``files`` with sha256, ``camera``,
+        ``frame_seed``, ``sampled``, ``files`` with sha256, ``camera``, or
+        for a rig ``cameras`` by name and ``files`` keyed
+        ``"<camera>.<kind>"`` under ``frames/<camera>/``, ``depth/<camera>/``;
         ``seconds``), plus ``data`` (relative path -> bytes) when
         ``out_root`` is ``None``.
     """
@@ -97,27 +117,39 @@ def frame_job(plan: DatasetPlan, index: int, out_root: str | Path | None = None,
         state = _renderer(plan, threads, recycle_after)
         if plan.varying_objects:
             scene = loaded.scene
-            state.pipeline.engine.set_objects(
-                {iid: (scene.objects[iid - 1], scene.material_of(scene.objects[iid - 1])) for iid in plan.varying_objects})
-        root = Path(out_root) if out_root is not None else Path(tempfile.mkdtemp(prefix="render-frame-"))
+            for pipeline in state.pipelines:
+                pipeline.engine.set_objects(
+                    {iid: (scene.objects[iid - 1], scene.material_of(scene.objects[iid - 1])) for iid in plan.varying_objects})
+        root = Path(out_root) if out_root is not None else Path(tempfile.mkdtemp(prefix="render-frame-", dir=_scratch()))
         try:
             stem = frame_stem(index)
             extra = {"dataset": {"name": plan.name, "frames": plan.count, "sampled": values}}
-            frame = state.pipeline.frame(loaded, index, extra_metadata=extra)
-            files = write_frame(frame, root / "frames", stem)
-            files["depth"] = root / "depth" / f"{stem}.png"
-            depth_png_mm(files["depth"], frame.ground_truth["Z"])
+            cameras = [(c.name, c.loaded) for c in loaded.rig] if loaded.rig else [(None, loaded)]
+            files, described = {}, {}
+            with all_or_nothing():  # a write that fails (a full disk) leaves none of the frame's files
+                for i, ((name, cam), pipeline) in enumerate(zip(cameras, state.pipelines)):
+                    frame = pipeline.frame(cam, index, extra_metadata=extra, camera_index=i)
+                    sub = f"/{name}" if name else ""
+                    written = write_frame(frame, root / f"frames{sub}", stem)
+                    written["depth"] = root / f"depth{sub}" / f"{stem}.png"
+                    depth_png_mm(written["depth"], frame.ground_truth["Z"])
+                    files.update({f"{name}.{kind}" if name else kind: p for kind, p in written.items()})
+                    described[name] = {k: frame.metadata["camera"][k] for k in ("model", "width", "height", "K", "dist", "R", "t")}
+                    if i == 0:
+                        frame_seed = frame.metadata["frame_seed"]
             state.frames += 1
-            meta = frame.metadata
             record = {
                 "stem": stem,
                 "frame_index": index,
                 "seed": plan.seed,
-                "frame_seed": meta["frame_seed"],
+                "frame_seed": frame_seed,
                 "sampled": values,
                 "files": {kind: {"path": p.relative_to(root).as_posix(), "sha256": _sha256(p)} for kind, p in files.items()},
-                "camera": {k: meta["camera"][k] for k in ("model", "width", "height", "K", "dist", "R", "t")},
             }
+            if loaded.rig:  # files are keyed "<camera>.<kind>"
+                record["cameras"] = described
+            else:
+                record["camera"] = described[None]
             if out_root is None:
                 record["data"] = {p.relative_to(root).as_posix(): p.read_bytes() for p in files.values()}
             record["seconds"] = round(time.perf_counter() - t0, 3)

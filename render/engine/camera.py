@@ -7,13 +7,18 @@ Dr.Jit arrays): pixel -> K^-1 (skew honoured) -> Brown-Conrady undistortion
 or thin-lens ray through a point of the aperture towards the plane in focus
 (:func:`render.camera.thin_lens.lens_ray`) -> camera pose at the ray's time
 (constant linear and angular velocity, rolling shutter row delay) -> world.
+A fisheye inverts Kannala-Brandt instead (Newton on ``theta_d(theta)``,
+:func:`render.camera.distortion.fisheye_undistort`) and masks the pixels
+outside its image circle: their rays carry zero weight and zero length, like
+rays outside a time slice. An equirectangular camera maps K^-1's longitude
+and latitude to a direction.
 
 Mitsuba traces ``sample_ray`` into its megakernel. Every number that a frame
 may change is a ``dr.opaque`` value, so changing the pose, intrinsics,
 distortion, lens, exposure or line time never recompiles. What changes the
 structure of the program (orthographic or not, distortion on or off, thin
-lens or not, motion or rolling shutter on or off) is fixed when the scene is
-loaded.
+lens or not, fisheye or equirectangular, motion or rolling shutter on or off)
+is fixed when the scene is loaded; the fisheye's image circle is data.
 
 Film coordinates: the film is one tile of the image (:mod:`render.engine.tiles`)
 whose top-left pixel is the opaque ``(tile_x, tile_y)``. Mitsuba's
@@ -28,15 +33,18 @@ import mitsuba as mi
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ..camera.distortion import undistort
+from ..camera.arith import Arith
+from ..camera.distortion import fisheye_undistort, undistort
 from ..camera.extrinsics import camera_centre
 from ..camera.intrinsics import pixel_to_normalised
 from ..camera.model import CameraModel
-from ..camera.projection import normalised_ray
+from ..camera.projection import in_image_circle, normalised_ray
 from ..camera.thin_lens import lens_ray
 from .slices import row_overlap
 
 PLUGIN = "opencv_camera"
+#: Dr.Jit's elementary functions for the shared camera geometry (render.camera.arith)
+DRJIT = Arith(sqrt=dr.sqrt, sin=dr.sin, cos=dr.cos, atan2=dr.atan2, minimum=dr.minimum, maximum=dr.maximum, select=dr.select)
 
 
 def _opaque(value):
@@ -46,8 +54,10 @@ def _opaque(value):
 class OpenCVCamera(mi.Sensor):
     """Mitsuba sensor plugin ``opencv_camera``.
 
-    Structural properties (booleans, fixed for the life of the scene):
-    ``orthographic``, ``thin_lens``, ``distorted``, ``timed`` (camera motion,
+    Structural properties (fixed for the life of the scene): ``model`` (the
+    camera model's name; ``fisheye`` and ``equirectangular`` have their own
+    branches), the booleans ``orthographic``, ``thin_lens``, ``distorted``,
+    ``timed`` (camera motion,
     rolling shutter or moving objects: each ray gets a time within the frame,
     restricted to the current time slice, :meth:`set_slice`), and the image
     size ``image_width``, ``image_height`` (the film is one tile of it).
@@ -60,6 +70,9 @@ class OpenCVCamera(mi.Sensor):
         self.thin_lens = bool(props.get("thin_lens", False))
         self.distorted = bool(props.get("distorted", False))
         self.timed = bool(props.get("timed", False))
+        self.model = str(props.get("model", "orthographic" if self.orthographic else "thin_lens" if self.thin_lens else "pinhole"))
+        self.fisheye = self.model == "fisheye"
+        self.equirectangular = self.model == "equirectangular"
         size = self.film().size()
         self.tile_width, self.tile_height = int(size[0]), int(size[1])
         self.width = int(props.get("image_width", self.tile_width))
@@ -67,12 +80,12 @@ class OpenCVCamera(mi.Sensor):
         self.set_tile(0, 0)
         self._set(fx=1.0, fy=1.0, cx=0.0, cy=0.0, skew=0.0, dist=np.zeros(8), Rc2w=np.eye(3),
                   centre=np.zeros(3), lens_radius=0.0, focus=1.0, exposure=0.0, line_time=0.0,
-                  velocity=np.zeros(3), axis=np.array([0.0, 0.0, 1.0]), omega=0.0)
+                  velocity=np.zeros(3), axis=np.array([0.0, 0.0, 1.0]), omega=0.0, circle=np.pi)
         self.set_slice(*row_overlap(self.height, 0.0, 0.0, -np.inf, np.inf))
 
     # ------------------------------------------------------------ parameters
     def _set(self, fx, fy, cx, cy, skew, dist, Rc2w, centre, lens_radius, focus, exposure, line_time,
-             velocity, axis, omega):
+             velocity, axis, omega, circle):
         fx, fy, cx, cy, skew = (_opaque(v) for v in (fx, fy, cx, cy, skew))
         self.K = [[fx, skew, cx], [0.0, fy, cy], [0.0, 0.0, 1.0]]
         self.k = [_opaque(v) for v in dist]
@@ -83,6 +96,7 @@ class OpenCVCamera(mi.Sensor):
         self.velocity = mi.Vector3f(*(_opaque(v) for v in velocity))
         self.axis = mi.Vector3f(*(_opaque(v) for v in axis))
         self.omega = _opaque(omega)
+        self.circle = _opaque(circle)  # fisheye: theta_d at the edge of the image circle
 
     def configure(self, cam: CameraModel, exposure_s: float = 0.0, line_time_s: float = 0.0) -> None:
         """Set every tunable from a :class:`render.camera.model.CameraModel`.
@@ -105,6 +119,7 @@ class OpenCVCamera(mi.Sensor):
             lens_radius=cam.aperture_diameter_m / 2.0, focus=cam.focus_distance_m or 1.0,
             exposure=exposure_s, line_time=line_time_s, velocity=cam.linear_velocity_mps,
             axis=w / omega if omega > 0 else np.array([0.0, 0.0, 1.0]), omega=omega,
+            circle=cam.image_circle_radius if self.fisheye else np.pi,
         )
         self.set_slice(*row_overlap(self.height, line_time_s, exposure_s, -np.inf, np.inf))
 
@@ -155,7 +170,13 @@ class OpenCVCamera(mi.Sensor):
         return self.centre
 
     def rays(self, u: mi.Float, v: mi.Float, aperture: mi.Point2f | None, tau: mi.Float | float) -> tuple[mi.Point3f, mi.Vector3f]:
-        """World-space rays through OpenCV pixel coordinates.
+        """World-space rays through OpenCV pixel coordinates (:meth:`masked_rays` without the mask)."""
+        origin, direction, _ = self.masked_rays(u, v, aperture, tau)
+        return origin, direction
+
+    def masked_rays(self, u: mi.Float, v: mi.Float, aperture: mi.Point2f | None,
+                    tau: mi.Float | float) -> tuple[mi.Point3f, mi.Vector3f, mi.Bool | bool]:
+        """World-space rays through OpenCV pixel coordinates, and which of them the camera really has.
 
         Parameters
         ----------
@@ -172,18 +193,35 @@ class OpenCVCamera(mi.Sensor):
         origin : mi.Point3f
         direction : mi.Vector3f
             Unit length.
+        inside : mi.Bool or bool
+            Fisheye: inside the image circle (outside it the direction is
+            the optical axis, a placeholder); ``True`` for the other models.
         """
         xd, yd = pixel_to_normalised(u, v, self.K)
+        inside = True
+        if self.fisheye:
+            x, y = fisheye_undistort(xd, yd, self.k, DRJIT) if self.distorted else (xd, yd)
+            o, d = normalised_ray(x, y, "fisheye", DRJIT)
+            inside = in_image_circle(xd, yd, self.circle)
+            d = tuple(dr.select(inside, c, axis) for c, axis in zip(d, (0.0, 0.0, 1.0)))
+        elif self.equirectangular:
+            o, d = normalised_ray(xd, yd, "equirectangular", DRJIT)
+        else:
+            o, d = self._perspective_ray(xd, yd, aperture)
+        o_c, d_c = mi.Vector3f(*o), mi.Vector3f(*d)
+        origin = self.centre_at(tau) + self._to_world(o_c, tau)
+        direction = dr.normalize(self._to_world(d_c, tau))
+        return mi.Point3f(origin), direction, inside
+
+    def _perspective_ray(self, xd, yd, aperture):
+        """Camera-frame ray of the pinhole, thin-lens and orthographic models."""
         x, y = undistort(xd, yd, self.k) if self.distorted and not self.orthographic else (xd, yd)
         if self.thin_lens and aperture is not None:
             a = mi.warp.square_to_uniform_disk_concentric(aperture) * self.lens_radius
             o, d = lens_ray(x, y, a.x, a.y, self.focus)
         else:
             o, d = normalised_ray(x, y, "orthographic" if self.orthographic else "pinhole")
-        o_c, d_c = mi.Vector3f(*o), mi.Vector3f(*d)
-        origin = self.centre_at(tau) + self._to_world(o_c, tau)
-        direction = dr.normalize(self._to_world(d_c, tau))
-        return mi.Point3f(origin), direction
+        return o, d
 
     def forward_axis(self, tau: mi.Float | float) -> mi.Vector3f:
         """World direction of the optical axis (+z) at time ``tau``."""
@@ -222,7 +260,7 @@ class OpenCVCamera(mi.Sensor):
         tau, share = 0.0, None
         if self.timed:  # the shutter is [0, 1]: Mitsuba's time is the exposure fraction
             tau, share = self.slice_time(self.tile_y + dr.floor(sample2.y * self.tile_height), time)
-        origin, direction = self.rays(u, v, sample3, tau)
+        origin, direction, inside = self.masked_rays(u, v, sample3, tau)
         if mi.is_spectral:
             wavelengths, weight = self.sample_wavelengths(dr.zeros(mi.SurfaceInteraction3f), sample1, active)
         else:
@@ -233,6 +271,9 @@ class OpenCVCamera(mi.Sensor):
             # a ray outside the current time slice contributes nothing: a zero
             # length makes the path tracer stop at its first intersection
             ray.maxt = dr.select(share > 0.0, ray.maxt, 0.0)
+        if inside is not True:  # outside a fisheye's image circle: black, in the same way
+            weight = dr.select(inside, weight, 0.0)
+            ray.maxt = dr.select(inside, ray.maxt, 0.0)
         return ray, weight
 
     def sample_ray_differential(self, time: mi.Float, sample1: mi.Float, sample2: mi.Point2f, sample3: mi.Point2f,
@@ -247,7 +288,8 @@ class OpenCVCamera(mi.Sensor):
         return mi.ScalarBoundingBox3f(mi.ScalarPoint3f(c.x[0], c.y[0], c.z[0]))
 
     def to_string(self) -> str:
-        return f"OpenCVCamera[{self.width}x{self.height} in tiles of {self.tile_width}x{self.tile_height}, orthographic={self.orthographic}, thin_lens={self.thin_lens}, distorted={self.distorted}, timed={self.timed}]"
+        return (f"OpenCVCamera[{self.width}x{self.height} in tiles of {self.tile_width}x{self.tile_height}, model={self.model}, "
+                f"orthographic={self.orthographic}, thin_lens={self.thin_lens}, distorted={self.distorted}, timed={self.timed}]")
 
 
 def register() -> None:

@@ -80,6 +80,7 @@ class Engine:
         self.time_slices, self.max_time_slices = cfg.render.time_slices, cfg.render.max_time_slices
         sensor = {
             "type": "opencv_camera",
+            "model": spec.model,
             "orthographic": spec.model == "orthographic",
             "thin_lens": spec.model == "thin_lens",
             "distorted": self.distorted,
@@ -369,7 +370,10 @@ class Engine:
         Returns
         -------
         dict of ndarray, each (H, W) or (H, W, 3)
-            ``Z`` planar camera depth (m, float32, +inf background),
+            ``Z`` planar camera depth (m, float32, +inf background; the
+            equirectangular model has no image plane: there ``Z`` is the
+            distance, docs/ground_truth.md; outside a fisheye's image circle
+            every label is background),
             ``distance`` ray length (m), ``normal`` world-space geometric
             normal (unit, 0 background), ``id`` instance id (uint32, 0
             background), ``position`` world-space hit point (m).
@@ -406,11 +410,16 @@ class Engine:
         row = mi.Float(idx // W)
         u, v = mi.Float(idx % W), row
         tau = sensor.row_time(row, 0.5) if self.timed else 0.0
-        origin, direction = sensor.rays(u, v, None, tau)
+        origin, direction, inside = sensor.masked_rays(u, v, None, tau)
         si = self.scene.ray_intersect(mi.Ray3f(origin, direction))
         valid = si.is_valid()
+        if inside is not True:  # outside a fisheye's image circle: background
+            valid = valid & inside
         inf = mi.Float(float("inf"))
-        z = dr.select(valid, dr.dot(si.p - sensor.centre_at(tau), sensor.forward_axis(tau)), inf)
+        if self.spec.model == "equirectangular":  # no image plane: Z is the distance
+            z = dr.select(valid, si.t, inf)
+        else:
+            z = dr.select(valid, dr.dot(si.p - sensor.centre_at(tau), sensor.forward_axis(tau)), inf)
         dist = dr.select(valid, si.t, inf)
         normal = dr.select(valid, si.n, mi.Vector3f(0.0))
         rid = dr.select(valid, dr.reinterpret_array(mi.UInt32, si.shape), 0)

@@ -36,7 +36,7 @@ def _local_scale(obj) -> np.ndarray:
         return np.asarray(obj.size, float) / 2.0
     if obj.shape == "rectangle":
         return np.array([obj.size[0] / 2.0, obj.size[1] / 2.0, 1.0])
-    if obj.shape == "chessboard":
+    if obj.shape in ("chessboard", "charuco", "circles_grid"):
         w, h = obj.board_size_m()
         return np.array([w / 2.0, h / 2.0, 1.0])
     if obj.shape == "cylinder":
@@ -117,9 +117,24 @@ def _chessboard_bsdf(obj):
     return {"type": "diffuse", "reflectance": {"type": "bitmap", "bitmap": mi.Bitmap(img[:, :, None]), "filter_type": "nearest", "raw": True}}
 
 
+def _printed_bsdf(obj):
+    """A ChArUco board or circles grid: its black-and-white print (:func:`render.scene.boards.texture`).
+
+    A nearest-neighbour bitmap: the texels' edges fall exactly on the
+    pattern's edges (or corners on circle centres), so the board's
+    coordinates are exact. Mitsuba's rectangle maps local y = -1 to v = 0,
+    the bitmap's first row: the print's rows are stored bottom row first so
+    that its top edge is at local +y.
+    """
+    from ..scene.boards import texture
+
+    img = np.ascontiguousarray(texture(obj)[::-1, :, None])
+    return {"type": "diffuse", "reflectance": {"type": "bitmap", "bitmap": mi.Bitmap(img), "filter_type": "nearest", "raw": True}}
+
+
 def _shape(obj):
     kind = {"sphere": "sphere", "box": "cube", "rectangle": "rectangle", "disk": "disk",
-            "cylinder": "cylinder", "chessboard": "rectangle"}.get(obj.shape)
+            "cylinder": "cylinder", "chessboard": "rectangle", "charuco": "rectangle", "circles_grid": "rectangle"}.get(obj.shape)
     if obj.shape == "mesh":
         kind = "obj" if obj.file.lower().endswith(".obj") else "ply"
         return {"type": kind, "filename": obj.file}
@@ -134,6 +149,8 @@ def build_dict(scene: Scene) -> dict:
         shape["to_world"] = _transform(object_to_world(obj))
         if obj.shape == "chessboard":
             shape["bsdf"] = _chessboard_bsdf(obj)
+        elif obj.shape in ("charuco", "circles_grid"):
+            shape["bsdf"] = _printed_bsdf(obj)
         else:
             shape["bsdf"] = _bsdf(scene.material_of(obj), _object_extent(obj))
         if obj.emitter is not None:

@@ -19,6 +19,41 @@ from ..errors import EngineError
 MIN_LLVM = 17
 _SEARCH = ("/usr/lib/*-linux-gnu/libLLVM*.so*", "/usr/lib/llvm-*/lib/libLLVM*.so*", "/usr/lib64/libLLVM*.so*", "/usr/local/lib/libLLVM*.so*")
 _started = None
+#: what ``render.threads = 0`` stands for in this process (None: every CPU it may use)
+_default_threads = None
+
+
+def available_cpus() -> int:
+    """CPUs this process may run on: its affinity mask (taskset, cgroup cpusets, SLURM), not the machine's count."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except (AttributeError, OSError):  # no affinity on this system
+        return os.cpu_count() or 1
+
+
+def set_default_threads(threads: int | None) -> None:
+    """Make ``render.threads = 0`` mean ``threads`` in this process (a local worker's share of the CPUs).
+
+    Call it before the first scene is loaded: the thread count is set once,
+    before Embree builds anything (:func:`thread_count`).
+    """
+    global _default_threads
+    _default_threads = threads if threads and threads > 0 else None
+
+
+def thread_count(threads: int = 0) -> int:
+    """The Dr.Jit thread pool size for ``render.threads = threads``.
+
+    0 means the CPUs this process may use (:func:`available_cpus`), or the
+    share :func:`set_default_threads` gave it; more threads than those CPUs
+    are never started. Embree sizes its own structures from the affinity
+    mask while Dr.Jit's pool defaults to every core of the machine; a pool
+    larger than the mask crashes Embree's parallel BVH build (mitsuba3
+    #716), so the pool never exceeds it.
+    """
+    cpus = available_cpus()
+    wanted = threads if threads > 0 else (_default_threads or cpus)
+    return max(1, min(wanted, cpus))
 
 
 def find_llvm() -> str | None:
@@ -40,7 +75,8 @@ def start(variant: str = "llvm_ad_rgb", threads: int = 0) -> ModuleType:
     variant : str
         ``llvm_ad_rgb`` or ``llvm_ad_spectral``.
     threads : int
-        Worker threads for Dr.Jit; 0 means all cores.
+        Worker threads for Dr.Jit; 0 means the CPUs this process may use
+        (:func:`thread_count`).
 
     Returns
     -------
@@ -83,7 +119,9 @@ def start(variant: str = "llvm_ad_rgb", threads: int = 0) -> ModuleType:
             importlib.reload(camera)
         camera.register()
         _started = variant
-    dr.set_thread_count(threads if threads > 0 else (os.cpu_count() or 1))
+    n = thread_count(threads)
+    if dr.thread_count() != n:
+        dr.set_thread_count(n)
     return mi
 
 

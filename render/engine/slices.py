@@ -108,10 +108,16 @@ def image_speed_px_per_s(points_w: ArrayLike, velocity_mps: ArrayLike, duration_
     t = np.linspace(0.0, duration_s, _SPEED_STEPS + 1)
     pw = np.asarray(points_w, float)[None, :, :] + t[:, None, None] * v  # (T, N, 3)
     pc = pw @ np.asarray(cam.R, float).T + np.asarray(cam.t, float)
-    if cam.model != "orthographic" and np.any(pc[..., 2] <= _NEAR_M):
+    if cam.model in ("fisheye", "equirectangular"):  # no image plane: only the centre itself is singular
+        if np.any(np.linalg.norm(pc, axis=-1) <= _NEAR_M):
+            return math.inf
+    elif cam.model != "orthographic" and np.any(pc[..., 2] <= _NEAR_M):
         return math.inf
     u, w = project_camera(pc[..., 0], pc[..., 1], pc[..., 2], cam.model, cam.K, cam.dist if cam.has_distortion else None)
-    step = np.hypot(np.diff(u, axis=0), np.diff(w, axis=0))
+    du = np.diff(u, axis=0)
+    if cam.model == "equirectangular":  # crossing the seam is a step of a pixel, not of the image width
+        du = (du + cam.width / 2.0) % cam.width - cam.width / 2.0
+    step = np.hypot(du, np.diff(w, axis=0))
     return float(step.max() / (duration_s / _SPEED_STEPS))
 
 

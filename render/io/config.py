@@ -13,3 +13,5 @@ class OutputsCfg(Strict):
     metadata: bool = True
     #: EXR channels mc_error.R/.G/.B: the Monte Carlo standard error (radiance units; needs render.spp = "auto")
     mc_error: bool = False
+    #: EXR channel disparity (pixels, fx B / Z): a [rig] of two rectified pinhole cameras only
+    disparity: bool = False

@@ -15,7 +15,15 @@ mesh          ``file`` (.obj or .ply, relative to the scene file)
 chessboard    ``inner_corners = [cols, rows]``, ``square_m``,
               ``border_squares``: a black-and-white calibration target in
               the local xy plane, normal +z, centred at the origin
+charuco       ``squares = [cols, rows]``, ``square_m``, ``marker_m``,
+              ``dictionary`` (a cv2.aruco name), ``border_squares``:
+              OpenCV's ChArUco board, like the chessboard
+circles_grid  ``pattern = [cols, rows]``, ``spacing_m``, ``radius_m``,
+              ``asymmetric``, ``margin_m``: black circles on white, as
+              ``cv2.findCirclesGrid`` expects them, like the chessboard
 ============  ==========================================================
+
+Boards' labelled points and board frame: :mod:`render.scene.boards`.
 
 The transform is ``scale`` (scalar or per axis), then ``rotation_deg`` (about
 x, then y, then z, fixed axes), then ``position``. Instance ids are 1..N in
@@ -32,6 +40,7 @@ from pydantic import Field, model_validator
 
 from ..errors import KeyedError
 from ..validation import FileName, NonNegFloat, PositiveFloat, Strict, Vec3, typed_union
+from .boards import ARUCO_DICTIONARIES, charuco_marker_count, layout, nearest_circle_distance
 
 RGB = Annotated[list[NonNegFloat], Field(min_length=3, max_length=3)]
 
@@ -43,8 +52,15 @@ SHAPE_FIELDS = {
     "cylinder": {"radius", "length"},
     "mesh": {"file"},
     "chessboard": {"inner_corners", "square_m", "border_squares"},
+    "charuco": {"squares", "square_m", "marker_m", "dictionary", "border_squares"},
+    "circles_grid": {"pattern", "spacing_m", "radius_m", "asymmetric", "margin_m"},
 }
-OPTIONAL_SHAPE_FIELDS = {"border_squares"}
+OPTIONAL_SHAPE_FIELDS = {"border_squares", "asymmetric", "margin_m"}
+#: optional fields that are refused on a shape they do not apply to when not at their
+#: default (``border_squares`` predates the rule and is still ignored elsewhere)
+CHECKED_OPTIONAL_FIELDS = {"asymmetric", "margin_m"}
+#: boards printed by the renderer in black and white (a ``material`` does not apply)
+PRINTED_SHAPES = {"charuco", "circles_grid"}
 
 
 #: conductor names with measured optical constants in Mitsuba 3.9.1 (mitsuba/data/ior;
@@ -115,7 +131,7 @@ class AreaEmitter(Strict):
 
 class Object(Strict):
     name: Optional[str] = None
-    shape: Literal["sphere", "box", "rectangle", "disk", "cylinder", "mesh", "chessboard"]
+    shape: Literal["sphere", "box", "rectangle", "disk", "cylinder", "mesh", "chessboard", "charuco", "circles_grid"]
     radius: Optional[PositiveFloat] = None
     size: Optional[Annotated[list[PositiveFloat], Field(min_length=2, max_length=3)]] = None
     length: Optional[PositiveFloat] = None
@@ -123,6 +139,17 @@ class Object(Strict):
     inner_corners: Optional[Annotated[list[Annotated[int, Field(ge=2, le=200)]], Field(min_length=2, max_length=2)]] = None
     square_m: Optional[PositiveFloat] = None
     border_squares: Annotated[int, Field(ge=0, le=20)] = 1
+    #: charuco: [cols, rows] of squares; marker side (m); a cv2.aruco predefined dictionary name
+    squares: Optional[Annotated[list[Annotated[int, Field(ge=2, le=200)]], Field(min_length=2, max_length=2)]] = None
+    marker_m: Optional[PositiveFloat] = None
+    dictionary: Optional[str] = None
+    #: circles_grid: [cols, rows] of circles, centre spacing (m), radius (m), OpenCV's asymmetric
+    #: layout, white paper beyond the outermost circles (m, default spacing_m)
+    pattern: Optional[Annotated[list[Annotated[int, Field(ge=2, le=200)]], Field(min_length=2, max_length=2)]] = None
+    spacing_m: Optional[PositiveFloat] = None
+    radius_m: Optional[PositiveFloat] = None
+    asymmetric: bool = False
+    margin_m: Optional[NonNegFloat] = None
     position: Vec3 = [0.0, 0.0, 0.0]
     rotation_deg: Vec3 = [0.0, 0.0, 0.0]
     scale: typed_union({"number": PositiveFloat, "array": Annotated[list[PositiveFloat], Field(min_length=3, max_length=3)]},
@@ -142,10 +169,34 @@ class Object(Strict):
         for f in sorted(every - needed):
             if getattr(self, f) is not None:
                 raise KeyedError(f, f"does not apply to a {self.shape}")
+        for f in sorted(CHECKED_OPTIONAL_FIELDS - needed):
+            if getattr(self, f) != type(self).model_fields[f].default:
+                raise KeyedError(f, f"does not apply to a {self.shape}")
         want = {"box": 3, "rectangle": 2}.get(self.shape)
         if want and len(self.size) != want:
             raise KeyedError("size", f"a {self.shape}'s size has {want} numbers (got {len(self.size)})")
+        if self.shape in PRINTED_SHAPES and self.material != Material():
+            raise KeyedError("material", f"does not apply to a {self.shape}: it is printed black and white on a diffuse sheet")
+        if self.shape == "charuco":
+            self._check_charuco()
+        if self.shape == "circles_grid":
+            nearest = nearest_circle_distance(self.spacing_m, self.asymmetric)
+            if not 2 * self.radius_m < nearest:
+                raise KeyedError("radius_m", f"circles of radius {self.radius_m:g} m overlap: centres {nearest:g} m apart "
+                                 f"({'spacing_m sqrt(2) in an asymmetric grid' if self.asymmetric else 'spacing_m'}) need radius_m < {nearest / 2:g}")
         return self
+
+    def _check_charuco(self):
+        if self.dictionary not in ARUCO_DICTIONARIES:
+            raise KeyedError("dictionary", f"unknown cv2.aruco dictionary {self.dictionary!r}: one of DICT_4X4_50 ... DICT_7X7_1000 "
+                             "(4X4, 5X5, 6X6, 7X7 with 50, 100, 250 or 1000 markers), DICT_ARUCO_ORIGINAL, DICT_APRILTAG_16h5, "
+                             "DICT_APRILTAG_25h9, DICT_APRILTAG_36h10, DICT_APRILTAG_36h11, DICT_ARUCO_MIP_36h12")
+        if not self.marker_m < self.square_m:
+            raise KeyedError("marker_m", f"a marker must be smaller than its square (marker_m {self.marker_m:g} m >= square_m {self.square_m:g} m)")
+        have, need = ARUCO_DICTIONARIES[self.dictionary][0], charuco_marker_count(self.squares)
+        if need > have:
+            cols, rows = self.squares
+            raise KeyedError("dictionary", f"{self.dictionary} has {have} markers; a {cols} x {rows} ChArUco board needs {need} (one per white square)")
 
     def scale_vector(self) -> np.ndarray:
         s = self.scale
@@ -168,7 +219,10 @@ class Object(Strict):
         return m
 
     def board_size_m(self) -> tuple[float, float]:
-        """Chessboard: (width, height) of the whole board including the border."""
+        """A board (chessboard, charuco, circles_grid): (width, height) of the whole print including the margin, before ``scale``."""
+        if self.shape != "chessboard":
+            lay = layout(self)
+            return lay.width_m, lay.height_m
         cols, rows = self.inner_corners
         b = 2 * self.border_squares
         return (cols + 1 + b) * self.square_m, (rows + 1 + b) * self.square_m

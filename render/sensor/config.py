@@ -83,6 +83,9 @@ def sensor_problems(s: Optional[SensorCfg], camera: CameraModel, variant: str, d
         out.append("outputs.dng: a DNG needs a Bayer CFA (sensor.cfa is 'none'); the raw TIFF holds the monochrome mosaic")
     if s.f_number is not None and camera.model == "thin_lens":
         out.append("sensor.f_number: a thin lens's f-number is camera.lens.f_number; sensor.f_number is for pinhole and orthographic cameras")
+    if s.vignetting.natural and camera.model == "equirectangular":
+        out.append("sensor.vignetting.natural: an equirectangular image is not formed by one lens (a 360 camera stitches and flat-fields it), "
+                   "so it has no natural vignetting: set sensor.vignetting.natural = false")
     if s.vignetting.relative_illumination:
         low, r = polynomial_minimum(camera, s.vignetting.relative_illumination)
         if not low > 0:

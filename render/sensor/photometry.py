@@ -19,6 +19,25 @@ principal point all enter through ``K``. For a distorting lens this is the
 image-side angle (the pixel's own position, not the undistorted ray), which
 is the angle the exit pupil is seen under. An orthographic camera is a
 telecentric lens: every chief ray is parallel to the axis, ``theta = 0``.
+
+``cos^4`` is the law of a rectilinear (``r = f tan(theta)``) lens with a flat
+pupil. A fisheye maps angle to radius otherwise, ``r = f theta_d(theta)``
+(``cv2.fisheye``); by the same energy balance (flux through the entrance
+pupil from the solid angle a pixel sees, over the pixel's area) its natural
+illumination relative to the axis is::
+
+    E(theta) / E(0) = P(theta) sin(theta) / (theta_d(theta) theta_d'(theta))
+
+where ``P`` is the pupil's projected area relative to the axis. A flat pupil
+(``P = cos(theta)``) turns this into ``cos^4`` for ``theta_d = tan(theta)``,
+but sees nothing at 90 degrees, so no lens with a field beyond 180 degrees
+has one: a fisheye's entrance pupil turns towards the field. The fisheye
+law here takes ``P = 1`` (:func:`fisheye_illumination`): an equidistant lens
+(``k = 0``) falls to ``sin(theta) / theta`` (0.64 at 90 degrees), an
+equisolid one (``theta_d = 2 sin(theta / 2)``) is uniform. An
+equirectangular image has no lens at all (a 360 camera stitches and
+flat-fields it): ``sensor.vignetting.natural`` is refused for it
+(:mod:`render.sensor.config`).
 """
 
 from __future__ import annotations
@@ -30,6 +49,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ..camera import thin_lens
+from ..camera.distortion import fisheye_slope, fisheye_theta
 from ..camera.intrinsics import pixel_to_normalised
 
 if TYPE_CHECKING:
@@ -49,7 +69,8 @@ def photometric_f_number(cam: CameraModel, sensor: Any) -> tuple[float, str]:
     the sensor sits at ``s_i``, not at ``f``, when the lens is focused at
     ``s_o``, so the cone of light reaching it is narrower than ``f / A``
     suggests (``N_w = N`` for focus at infinity). Pinhole and orthographic
-    cameras take ``[sensor] f_number`` (default :data:`DEFAULT_F_NUMBER`).
+    cameras take ``[sensor] f_number`` (default :data:`DEFAULT_F_NUMBER`), and
+    so do fisheye and equirectangular cameras.
 
     Parameters
     ----------
@@ -67,6 +88,8 @@ def photometric_f_number(cam: CameraModel, sensor: Any) -> tuple[float, str]:
         return cam.f_number * s_i / cam.focal_length_m, "camera.lens.f_number x s_i / f (working f-number)"
     if sensor.f_number is not None:
         return float(sensor.f_number), "sensor.f_number"
+    if cam.model in ("fisheye", "equirectangular"):
+        return DEFAULT_F_NUMBER, f"default for a {cam.model} camera (no lens model)"
     return DEFAULT_F_NUMBER, "default for a pinhole/orthographic camera"
 
 
@@ -87,6 +110,43 @@ def cos4(cam: CameraModel) -> np.ndarray:
     x, y = pixel_to_normalised(np.arange(W, dtype=np.float64)[None, :], np.arange(H, dtype=np.float64)[:, None], np.asarray(cam.K, float))
     c2 = 1.0 / (1.0 + x * x + y * y)
     return (c2 * c2).astype(np.float32)
+
+
+def fisheye_illumination(cam: CameraModel) -> np.ndarray:
+    """Natural illumination of a fisheye relative to its axis, float32 (H, W).
+
+    ``sin(theta) / (theta_d theta_d'(theta))`` (module docstring), ``theta``
+    the angle of the pixel's chief ray from the axis, ``theta_d`` its
+    normalised radius ``|K^-1 (u, v)|``; 0 outside the image circle.
+    """
+    H, W = cam.height, cam.width
+    x, y = pixel_to_normalised(np.arange(W, dtype=np.float64)[None, :], np.arange(H, dtype=np.float64)[:, None], np.asarray(cam.K, float))
+    rd = np.hypot(x, y)
+    inside = rd <= cam.image_circle_radius
+    with np.errstate(all="ignore"):
+        theta = fisheye_theta(rd, cam.dist)
+        ratio = np.where(theta > 1e-6, np.sin(theta) / np.maximum(rd * fisheye_slope(theta, cam.dist), 1e-300), 1.0)
+    return np.where(inside, ratio, 0.0).astype(np.float32)
+
+
+def natural_vignetting(cam: CameraModel) -> np.ndarray:
+    """The camera model's natural illumination relative to the axis, float32 (H, W).
+
+    ``cos^4`` (:func:`cos4`) for pinhole and thin lens, 1 for the
+    orthographic (telecentric) camera, :func:`fisheye_illumination` for a
+    fisheye.
+
+    Raises
+    ------
+    ValueError
+        For the equirectangular model, which has none (the config check
+        refuses ``sensor.vignetting.natural`` for it).
+    """
+    if cam.model == "fisheye":
+        return fisheye_illumination(cam)
+    if cam.model == "equirectangular":
+        raise ValueError("an equirectangular image has no natural vignetting (set sensor.vignetting.natural = false)")
+    return cos4(cam)
 
 
 def radial_coordinate(cam: CameraModel) -> np.ndarray:
@@ -116,11 +176,12 @@ def polynomial(r: ArrayLike, coefficients: Iterable[float]) -> np.ndarray:
 def relative_illumination(cam: CameraModel, vignetting: Any) -> np.ndarray:
     """Irradiance relative to the on-axis value, float32 (H, W).
 
-    ``vignetting`` is a :class:`render.sensor.config.VignettingCfg`:
-    ``cos^4(theta)`` when ``vignetting.natural`` times the optical-vignetting
-    polynomial ``vignetting.relative_illumination`` (empty = 1).
+    ``vignetting`` is a :class:`render.sensor.config.VignettingCfg`: the
+    natural vignetting of the model (:func:`natural_vignetting`: ``cos^4(theta)``
+    for a perspective camera) when ``vignetting.natural``, times the
+    optical-vignetting polynomial ``vignetting.relative_illumination`` (empty = 1).
     """
-    out = cos4(cam) if vignetting.natural else np.ones((cam.height, cam.width), np.float32)
+    out = natural_vignetting(cam) if vignetting.natural else np.ones((cam.height, cam.width), np.float32)
     if vignetting.relative_illumination:
         out = out * polynomial(radial_coordinate(cam), vignetting.relative_illumination).astype(np.float32)
     return out

@@ -18,7 +18,7 @@ LENS = {"f_number": 2.8, "focus_distance_m": 2.0, "focal_length_mm": 50.0}
 
 #: (table under [camera], dotted key below camera, a word of the message)
 BAD = [
-    ({"model": "fisheye"}, "model", "fisheye"),
+    ({"model": "stereographic"}, "model", "stereographic"),
     ({"width": 0}, "width", ">= 1"),
     ({"height": MAX_SIDE_PX + 1}, "height", f"<= {MAX_SIDE_PX}"),
     ({"width": 64.0}, "width", "integer"),  # no silent float -> int

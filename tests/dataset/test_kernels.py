@@ -75,7 +75,7 @@ def jit_kernels():
 
 def test_steady_state_frames_never_recompile(plan):
     plan, out = plan
-    assert plan.kernel.distorted and set(plan.varying_objects) == {1, 6, 7, 8}  # floor, light, tall box, front sphere
+    assert plan.kernels[0].distorted and set(plan.varying_objects) == {1, 6, 7, 8}  # floor, light, tall box, front sphere
     dr.set_flag(dr.JitFlag.KernelHistory, True)
     try:
         frame_job(plan, 0, out)
@@ -102,7 +102,7 @@ def test_reposed_objects_match_a_fresh_load(plan):
     masks = []
     for index in (3, 1, 4):  # out of order: each frame re-poses a scene last posed for another frame
         frame_job(plan, index, out)
-        gt = worker._state.pipeline.engine.ground_truth()
+        gt = worker._state.pipelines[0].engine.ground_truth()
         _, loaded = plan.frame(index)
         fresh = engine(loaded, distorted=True)
         ref = fresh.ground_truth()

@@ -25,6 +25,7 @@ from .config import COMMAND_TABLES, LoadedConfig, validate_frame
 from .errors import ConfigError
 from .frame import Frame, FramePipeline, write_frame
 from .rig import rectified_baseline, rig_json
+from .scene.assets import scene_problems
 from .validation import read_toml, validation_lines
 
 #: the name error lines give a config passed as a dict
@@ -82,6 +83,8 @@ def load_config(source: Union[str, Path, dict], overrides: Optional[dict] = None
     try:
         loaded = validate_frame(path, raw, overrides or {})
         lines = _command_tables(loaded) if any(getattr(loaded.cfg, k) is not None for k in COMMAND_TABLES) else []
+        if loaded.scene is not None:  # a corrupt mesh or texture: refused now, not at render time
+            lines += scene_problems(loaded.scene, loaded.cfg.scene.objects, path)
     except RecursionError:  # arrays or inline tables nested deeper than the checks can follow
         raise ConfigError(f"{path}: nested too deeply")
     if lines:

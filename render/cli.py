@@ -15,7 +15,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import NoReturn
 
-from .errors import EngineError, InputError
+from .errors import DiskError, EngineError, InputError
 
 DEFAULT_OUT = Path("outputs")
 
@@ -70,6 +70,16 @@ def _build_parser() -> argparse.ArgumentParser:
                         description="Render the [dof] sweep of CONFIG (f-numbers across, focus distances down) and write contact_sheet.png, "
                                     "blur_vs_depth.png, dof_table.csv (measured and predicted blur per target) and focus_pull.gif.")
     common(sp)
+
+    sp = sub.add_parser("demo", help="a lecture concept rendered and measured against its formula (render demo --list)",
+                        description="Render configs/demos/NAME.toml and write figure.png, measured.csv (quantity, predicted, measured, "
+                                    "error, unit) and, for some, animation.gif into outputs/demos/NAME/; print one line with the result.")
+    sp.add_argument("name", metavar="NAME", nargs="?", help="the demonstration (see --list)")
+    sp.add_argument("--list", action="store_true", help="list the demonstrations: name and concept")
+    sp.add_argument("--out", metavar="DIR", type=Path, help="folder the files go into (default: outputs/demos/NAME/)")
+    sp.add_argument("--config", metavar="CONFIG", type=Path, help="an edited copy of the demo's config (default: configs/demos/NAME.toml)")
+    sp.add_argument("--quick", action="store_true", help="small and few samples, as the config's [demo] quick keys say")
+    sp.add_argument("--quiet", action="store_true", help="no progress or summary on stderr")
     return p
 
 
@@ -96,13 +106,25 @@ def cmd_image(args: argparse.Namespace) -> int:
         if bar:
             bar.close()
     t0 = time.perf_counter()
-    files = write_frame(frame, out)
+    files = _write_all(lambda: write_frame(frame, out))
     if not args.quiet:
         t = dict(frame.timings_s, write=time.perf_counter() - t0)
         t["total"] += t["write"]
         parts = ", ".join(f"{k} {v:.2f}s" for k, v in t.items())
         print(f"render: wrote {len(files)} files to {out}/ ({parts})", file=sys.stderr)
     return 0
+
+
+def _write_all(write):
+    """Run ``write()`` so that its files are all written or, on a failure (a full disk), none is."""
+    from .io.atomic import all_or_nothing
+
+    try:
+        with all_or_nothing():
+            return write()
+    except DiskError as e:
+        e.hint = "no file of the frame was written"
+        raise
 
 
 def _image_rig(args: argparse.Namespace, loaded, out: Path) -> int:
@@ -115,7 +137,7 @@ def _image_rig(args: argparse.Namespace, loaded, out: Path) -> int:
     finally:
         if bar:
             bar.close()
-    files = write_rig(frames, loaded, out)
+    files = _write_all(lambda: write_rig(frames, loaded, out))
     if not args.quiet:
         total = sum(f.timings_s["total"] for f in frames.values())
         print(f"render: wrote {sum(len(v) for v in files.values() if isinstance(v, dict)) + 1} files for "
@@ -219,7 +241,13 @@ def cmd_dataset(args: argparse.Namespace) -> int:
     return 1 if summary.failed else 0
 
 
-COMMANDS = {"image": cmd_image, "check": cmd_check, "dof": cmd_dof, "dataset": cmd_dataset}
+def cmd_demo(args: argparse.Namespace) -> int:
+    from .demo.command import demo_command
+
+    return demo_command(args)
+
+
+COMMANDS = {"image": cmd_image, "check": cmd_check, "dof": cmd_dof, "dataset": cmd_dataset, "demo": cmd_demo}
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -10,8 +10,8 @@ not in the renderer), loads the scene description and runs the checks that
 span stages. Every problem is one line ``file: dotted.key: message`` in a
 :class:`~render.errors.ConfigError`.
 
-The tables of the commands above a frame (``[dataset]``, ``[dof]``) are
-validated by their own packages (:func:`render.api.load_config` does it for
+The tables of the commands above a frame (``[dataset]``, ``[dof]``,
+``[demo]``) are validated by their own packages (:func:`render.api.load_config` does it for
 a whole file); here they are only required to be tables.
 """
 
@@ -41,7 +41,7 @@ from .sensor.config import SensorCfg, sensor_problems
 from .validation import Mat3, Strict, Vec3, file_problem, set_dotted, validation_lines
 
 #: tables validated by the command that uses them, not by the frame
-COMMAND_TABLES = ("dataset", "dof")
+COMMAND_TABLES = ("dataset", "dof", "demo")
 
 
 class Config(Strict):
@@ -57,6 +57,8 @@ class Config(Strict):
     outputs: OutputsCfg = OutputsCfg()
     dataset: Optional[dict[str, Any]] = None
     dof: Optional[dict[str, Any]] = None
+    #: the keys of a lecture demonstration (render.demo; validated by ``render demo``)
+    demo: Optional[dict[str, Any]] = None
     #: several cameras instead of [camera] (render.rig); validated per camera
     rig: Optional[dict[str, Any]] = None
 

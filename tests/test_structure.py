@@ -29,7 +29,7 @@ LAYERS = [
     {"scene"},
     {"engine"},
     {"config", "frame", "auto_spp", "rig"},
-    {"dof", "dataset"},
+    {"dof", "dataset", "demo"},
     {"api", "cli", "__init__"},
 ]
 LAYER = {name: i for i, names in enumerate(LAYERS) for name in names}

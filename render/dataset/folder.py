@@ -44,8 +44,8 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from ..errors import ConfigError
-from ..io.atomic import append_line, create_exclusive, remove_stale_temporaries, try_lock, write_text
+from ..errors import ConfigError, disk_error
+from ..io.atomic import TMP_MARK, append_line, create_exclusive, remove_stale_temporaries, try_lock, write_text
 
 try:
     import fcntl
@@ -66,6 +66,11 @@ FOLDERS = (".", "frames", "depth", "colmap")
 
 def _line(record: dict) -> str:
     return json.dumps(record, sort_keys=True, separators=(",", ":")) + "\n"
+
+
+def _ours_in_flight(name: str) -> bool:
+    """A name another process starting on this folder may have made just now (its dataset.json is on the way)."""
+    return name == CLAIMS or (name.startswith(".") and TMP_MARK in name)
 
 
 class DatasetFolder:
@@ -100,7 +105,7 @@ class DatasetFolder:
             if old != plan.fingerprint:
                 raise ConfigError(f"{marker}: fingerprint: the folder holds a dataset made from a different config "
                                   f"(or scene file); use --overwrite to replace it, or another --out")
-        elif any(self.root.iterdir()):
+        elif any(not _ours_in_flight(entry.name) for entry in self.root.iterdir()):
             raise ConfigError(f"{self.root}: --out: not empty and not a dataset folder (no {DATASET_FILE}); use --overwrite to write into it")
 
     def prepare(self, plan: DatasetPlan, overwrite: bool) -> dict:
@@ -139,7 +144,10 @@ class DatasetFolder:
             yield
             return
         if self._lock_fd is None:
-            self._lock_fd = os.open(self.root / DATASET_FILE, os.O_RDWR)
+            try:
+                self._lock_fd = os.open(self.root / DATASET_FILE, os.O_RDWR)
+            except PermissionError:  # a read-only folder: a finished dataset can still be checked
+                self._lock_fd = os.open(self.root / DATASET_FILE, os.O_RDONLY)
         if self._depth == 0:
             try_lock(self._lock_fd, blocking=True)
         self._depth += 1
@@ -221,11 +229,12 @@ class DatasetFolder:
 
     # ------------------------------------------------------------ during the run
     def write_files(self, data: dict) -> None:
-        """Write a remote worker's files (relative path -> bytes), each atomically."""
-        from ..io.atomic import write_bytes
+        """Write a remote worker's files (relative path -> bytes): all of them or, on a failure, none."""
+        from ..io.atomic import all_or_nothing, write_bytes
 
-        for rel, content in data.items():
-            write_bytes(self.root / rel, content)
+        with all_or_nothing():
+            for rel, content in data.items():
+                write_bytes(self.root / rel, content)
 
     def append(self, record: dict) -> None:
         """Add a finished frame's line (after its files are on disk), synced; never a torn line on a full disk."""
@@ -251,7 +260,7 @@ class DatasetFolder:
 
 
 class Claims:
-    """This process's claims on frames of a dataset folder: an ``flock`` per frame.
+    """Claims of one process on frames of a dataset folder: an ``flock`` per frame.
 
     :meth:`take` succeeds only when no other live process holds the frame;
     the lock lives as long as the open file, so a process that dies lets go
@@ -279,10 +288,16 @@ class Claims:
         path = self._path(index)
         while True:
             try:
-                fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o666)
-            except FileNotFoundError:  # .claims/ not there (yet, or removed by a process that finished)
-                self.folder.mkdir(exist_ok=True)
-                continue
+                try:
+                    fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o666)
+                except FileNotFoundError:  # .claims/ not there (yet, or removed by a process that finished)
+                    self.folder.mkdir(exist_ok=True)
+                    continue
+            except OSError as e:  # a full or read-only disk: the run stops with one line
+                disk = disk_error(e, path)
+                if disk is None:
+                    raise
+                raise disk from e
             if not try_lock(fd):
                 os.close(fd)
                 return False

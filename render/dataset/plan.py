@@ -20,6 +20,7 @@ from pydantic import ValidationError
 from ..config import Config, LoadedConfig, validate_frame
 from ..engine.kernel import COMPILED_KEYS, KernelSpec
 from ..errors import ConfigError, KeyedError
+from ..scene.assets import scene_problems
 from ..validation import key_part, read_toml, validation_lines
 from . import sampling
 from .scene_diff import object_changes
@@ -202,6 +203,10 @@ def plan_dataset(path: str | Path) -> DatasetPlan:
         try:
             loaded = validate_frame(path, base, values)
             if loaded.scene is not None:
+                broken = scene_problems(loaded.scene, loaded.cfg.scene.objects, path)  # cached: each file is read once
+                if broken:
+                    bad_frames.append((index, values, broken))
+                    continue
                 if first_scene is None:
                     first_scene = loaded.scene
                 else:

@@ -1,8 +1,13 @@
 """``render dataset``: plan, resume, render what is missing, export.
 
 The coordinator (this process) is the only writer of ``manifest.jsonl`` and
-the exports; workers write a frame's files (or, on Dask, send them back),
-and the frame's manifest line follows once they are all on disk.
+the exports among its workers; workers write a frame's files (or, on Dask,
+send them back), and the frame's manifest line follows once they are all on
+disk. Other coordinators may work on the same folder at the same time
+(:class:`SharedWork`, and the locks described in
+:mod:`render.dataset.folder`): each renders only the frames it claimed, and
+each waits until every frame is finished (taking over the frames of one
+that died) before it writes the exports from the whole manifest.
 """
 
 from __future__ import annotations
@@ -13,9 +18,10 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .folder import DatasetFolder
+from ..errors import DiskError
+from .folder import Claims, DatasetFolder
 from .plan import plan_dataset, stem
-from .runners import RECYCLE_AFTER_FRAMES, RETRIES, make_executor, run_frames
+from .runners import RECYCLE_AFTER_FRAMES, RETRIES, Work, make_executor, run_frames
 
 
 @dataclass
@@ -30,6 +36,8 @@ class Summary:
         Frames in the dataset.
     rendered, skipped : int
         Frames rendered by this run; frames already finished before it.
+    by_others : int
+        Frames that other processes on the same folder finished during this run.
     failed : dict of int -> str
         Frame index -> the last error, for frames that failed every attempt.
     attempts : int
@@ -44,6 +52,7 @@ class Summary:
     frames: int
     rendered: int = 0
     skipped: int = 0
+    by_others: int = 0
     failed: dict = field(default_factory=dict)
     attempts: int = RETRIES + 1
     seconds: float = 0.0
@@ -52,7 +61,8 @@ class Summary:
     def line(self) -> str:
         rate = self.rendered / self.seconds if self.seconds > 0 else 0.0
         failed = f", {len(self.failed)} FAILED" if self.failed else ""
-        return (f"render: dataset {self.name}: {self.frames} frames ({self.rendered} rendered, {self.skipped} already done{failed}) "
+        others = f", {self.by_others} by other processes" if self.by_others else ""
+        return (f"render: dataset {self.name}: {self.frames} frames ({self.rendered} rendered, {self.skipped} already done{others}{failed}) "
                 f"in {self.seconds:.1f} s ({rate:.2f} frames/s) -> {self.out}/")
 
     def failure_lines(self) -> list[str]:
@@ -64,6 +74,81 @@ def _bar(total: int, initial: int, name: str, quiet: bool):
     from tqdm import tqdm
 
     return tqdm(total=total, initial=initial, unit="frame", desc=name, file=sys.stderr, disable=quiet, dynamic_ncols=True, smoothing=0.1)
+
+
+class SharedWork(Work):
+    """The unfinished frames of a folder that other processes may be working on too.
+
+    :meth:`take` hands out a frame only once this process holds its claim
+    and the manifest (read again after the claim) does not list it, so no
+    frame is rendered twice. Frames held by others are looked at again on
+    every call: when their process dies its claims are free and they are
+    taken here. A frame this process gave up on (it failed every attempt) is
+    not taken again by it.
+
+    Parameters
+    ----------
+    folder : DatasetFolder
+    claims : Claims
+    finished : dict
+        Index -> record of the finished frames; frames others finish are added.
+    count : int
+    on_others : callable, optional
+        ``on_others(n)`` when other processes finished ``n`` more frames.
+    """
+
+    def __init__(self, folder: DatasetFolder, claims: Claims, finished: dict, count: int, on_others=None):
+        import collections
+
+        self.folder, self.claims, self.finished = folder, claims, finished
+        self.todo = collections.deque(i for i in range(count) if i not in finished)
+        self.given_up = set()
+        self.by_others = 0
+        self.on_others = on_others
+
+    def _refresh(self) -> None:
+        new = self.folder.refresh(self.finished)
+        if new:
+            self.by_others += len(new)
+            if self.on_others:
+                self.on_others(len(new))
+
+    def take(self) -> int | None:
+        self._refresh()
+        for _ in range(len(self.todo)):
+            index = self.todo.popleft()
+            if index in self.finished or index in self.given_up:
+                continue
+            if not self.claims.take(index):
+                self.todo.append(index)  # another process renders it: look again later
+                continue
+            self._refresh()  # it may have been finished just before we claimed it
+            if index in self.finished:
+                self.claims.release(index)
+                continue
+            return index
+        return None
+
+    def waiting(self) -> bool:
+        self._refresh()
+        self.todo = type(self.todo)(i for i in self.todo if i not in self.finished and i not in self.given_up)
+        return bool(self.todo)
+
+    def done(self, index: int) -> None:
+        self.claims.release(index)
+
+    def give_up(self, index: int) -> None:
+        self.given_up.add(index)
+        self.claims.release(index)
+
+
+def _remove_frame_files(out: Path, record: dict) -> None:
+    """Remove the files of a frame whose manifest line could not be written (we hold its claim)."""
+    for f in record.get("files", {}).values():
+        try:
+            (out / f["path"]).unlink()
+        except OSError:
+            pass
 
 
 def run_dataset(config: str | Path, out: Path | None, workers: int = 1, scheduler: str | None = None, overwrite: bool = False, quiet: bool = False,
@@ -101,20 +186,31 @@ def run_dataset(config: str | Path, out: Path | None, workers: int = 1, schedule
     folder = DatasetFolder(out)
     folder.check(plan, overwrite)
     executor = make_executor(workers, scheduler, recycle_after)
+    new_folder = not out.exists()
     try:
         finished = folder.prepare(plan, overwrite)
-    except BaseException:
+    except BaseException as e:
         executor.close()
+        folder.close()
+        if isinstance(e, DiskError):
+            if new_folder:  # nothing of ours is left in it: do not leave the folder either
+                _remove_empty(out)
+            e.hint = _RESUME_HINT
         raise
     summary = Summary(name=plan.name, out=out, frames=plan.count, skipped=len(finished), attempts=retries + 1)
-    todo = [i for i in range(plan.count) if i not in finished]
     bar = _bar(plan.count, len(finished), plan.name, quiet)
+    claims = Claims(out)
+    work = SharedWork(folder, claims, finished, plan.count, on_others=bar.update)
 
     def on_result(record: dict) -> None:
         data = record.pop("data", None)
-        if data is not None:
-            folder.write_files(data)
-        folder.append(record)
+        try:
+            if data is not None:
+                folder.write_files(data)
+            folder.append(record)
+        except DiskError:
+            _remove_frame_files(out, record)
+            raise
         finished[record["frame_index"]] = record
         summary.rendered += 1
         bar.update(1)
@@ -123,20 +219,39 @@ def run_dataset(config: str | Path, out: Path | None, workers: int = 1, schedule
         summary.failed[index] = f"{type(error).__name__}: {error}"
 
     try:
-        run_frames(executor, plan, todo, out, on_result, on_failure, retries=retries, recycle_after=recycle_after)
+        try:
+            run_frames(executor, plan, work, out, on_result, on_failure, retries=retries, recycle_after=recycle_after)
+        finally:
+            bar.close()
+            claims.release_all()
+            claims.sweep()  # and .claims/ itself, unless another process still holds a frame
+        with folder.locked():  # one process at a time writes the exports, from the whole manifest
+            records = folder.finish(finished)
+            from .exporters import write_exports
+
+            summary.notes = write_exports(out, records)
+            if plan.cameras:  # the rig's geometry is the same in every frame: its intrinsics and relative poses
+                from ..io.metadata import write_json
+                from ..rig import rig_json
+
+                rig = rig_json(plan.frame(0)[1].rig)
+                if not (out / "rig.json").is_file() or json.loads((out / "rig.json").read_text()) != json.loads(json.dumps(rig)):
+                    write_json(out / "rig.json", rig)
+    except DiskError as e:
+        e.hint = _RESUME_HINT
+        raise
     finally:
-        bar.close()
-    records = folder.finish(finished)
-    from .exporters import write_exports
-
-    summary.notes = write_exports(out, records)
-    if plan.cameras:  # the rig's geometry is the same in every frame: its intrinsics and relative poses
-        from ..io.metadata import write_json
-        from ..rig import rig_json
-
-        rig = rig_json(plan.frame(0)[1].rig)
-        if not (out / "rig.json").is_file() or json.loads((out / "rig.json").read_text()) != json.loads(json.dumps(rig)):
-            write_json(out / "rig.json", rig)
+        folder.close()
+    summary.by_others = work.by_others
     summary.seconds = time.perf_counter() - t0
     return summary
 
+
+_RESUME_HINT = "nothing partial is left: free some space (or make the folder writable) and run the same command again to resume"
+
+
+def _remove_empty(folder: Path) -> None:
+    try:
+        folder.rmdir()
+    except OSError:
+        pass

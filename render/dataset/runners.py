@@ -13,9 +13,11 @@ Failures that are not the frame's: a full or read-only disk
 (:class:`~render.errors.DiskError`) stops the run at once (the jobs in
 flight are finished first, nothing is retried); a Dask task whose worker
 died (SIGKILL, the OOM killer) is rescheduled by Dask's scheduler on other
-workers, and a frame that kept killing its workers (``KilledWorker``, after
-the scheduler's ``distributed.scheduler.allowed-failures``) is reported at
-once rather than sent to kill more.
+workers; one that kept killing its workers fails with ``KilledWorker``
+(after the scheduler's ``distributed.scheduler.allowed-failures`` deaths,
+3 by default), which counts as one failed attempt here: a frame that kills
+every worker it runs on is reported after ``(retries + 1) x
+(allowed-failures + 1)`` worker deaths, and the other frames go on.
 
 Local workers are spawned processes (Dr.Jit's LLVM threads do not survive a
 fork), each with ``cores / N`` Dr.Jit threads unless the config fixes
@@ -81,8 +83,8 @@ class _Inline:
             future.set_exception(e)
         return future
 
-    def drain(self, futures: Iterable[Any]) -> None:
-        pass
+    def stop(self, futures: Iterable[Any]) -> bool:
+        return False  # nothing is ever in flight: jobs run as they are submitted
 
     def close(self) -> None:
         pass
@@ -105,9 +107,10 @@ class _Processes:
     def submit(self, fn: Callable[..., Any], *args: Any) -> cf.Future:
         return self.pool.submit(fn, *args)
 
-    def drain(self, futures: Iterable[Any]) -> None:
-        """Wait for jobs in flight (they write into the folder: never leave them half done)."""
+    def stop(self, futures: Iterable[Any]) -> bool:
+        """Wait for the jobs in flight (they write into the folder: never leave them half done); False: not dropped."""
         cf.wait(list(futures))
+        return False
 
     def restart(self) -> None:
         """After a worker died (a crash or the OOM killer): a fresh pool for the retries."""
@@ -141,9 +144,10 @@ class _Dask:
             except TimeoutError:
                 return set(), set(futures)
 
-    def drain(self, futures: Iterable[Any]) -> None:
-        """The client writes the files: jobs in flight on the cluster can simply be dropped."""
+    def stop(self, futures: Iterable[Any]) -> bool:
+        """The client writes the files: jobs in flight on the cluster are simply dropped (True)."""
         self.client.cancel(list(futures))
+        return True
 
     def submit(self, fn: Callable[..., Any], *args: Any) -> Any:
         return self.client.submit(fn, *args, pure=False)
@@ -192,10 +196,6 @@ class Work:
         pass
 
 
-def _killed_worker(error: BaseException) -> bool:
-    """Dask's verdict on a task whose workers kept dying while running it."""
-    return type(error).__name__ == "KilledWorker"
-
 
 def make_executor(workers: int = 1, scheduler: str | None = None, recycle_after: int = RECYCLE_AFTER_FRAMES) -> _Inline | _Processes | _Dask:
     """The executor for ``--workers`` / ``--scheduler`` (connecting to Dask before anything is written)."""
@@ -223,8 +223,7 @@ def run_frames(executor: _Inline | _Processes | _Dask, plan: DatasetPlan, work: 
     on_result : callable
         ``on_result(record)`` for every finished frame, in the order they finish.
     on_failure : callable
-        ``on_failure(index, exception)`` once a frame has failed ``retries + 1`` times
-        (or killed its Dask workers, see the module's docstring).
+        ``on_failure(index, exception)`` once a frame has failed ``retries + 1`` times.
     poll_s : float
         Seconds between looks at frames that other processes hold.
 
@@ -253,7 +252,7 @@ def run_frames(executor: _Inline | _Processes | _Dask, plan: DatasetPlan, work: 
             work.give_up(index)
             return
         attempts[index] += 1
-        if attempts[index] > retries or _killed_worker(error):
+        if attempts[index] > retries:
             work.give_up(index)
             on_failure(index, error)
         else:
@@ -295,8 +294,10 @@ def run_frames(executor: _Inline | _Processes | _Dask, plan: DatasetPlan, work: 
                     failed(index, BrokenProcessPool("a worker process died"))
                 running.clear()
                 executor.restart()
-            if fatal is not None and running:  # let the jobs in flight end (their writes are all or nothing)
-                executor.drain(running)
+            if fatal is not None and running and executor.stop(running):  # local jobs end first (all or nothing)
+                for index in running.values():
+                    work.give_up(index)
+                running.clear()
         if fatal is not None:
             raise fatal
     finally:

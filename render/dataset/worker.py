@@ -40,9 +40,8 @@ class _State:
     """A process's loaded scene: for which dataset, and how many frames it rendered."""
 
     def __init__(self, plan, threads):
-        from ..frame import FramePipeline
-
         from ..engine.setup import set_default_threads
+        from ..frame import FramePipeline
 
         _, loaded = plan.frame(0)
         self.fingerprint = plan.fingerprint

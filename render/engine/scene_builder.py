@@ -60,6 +60,8 @@ def _texture(tex, extent):
         return {"type": "checkerboard", "color0": {"type": "rgb", "value": tex.color0},
                 "color1": {"type": "rgb", "value": tex.color1},
                 "to_uv": mi.ScalarTransform4f().scale([w / (2 * tex.square_m), h / (2 * tex.square_m), 1.0])}
+    if tex.file.lower().endswith(".exr"):  # linear radiometric data, whatever the encoding key says
+        return {"type": "bitmap", "bitmap": _exr_bitmap(tex.file), "raw": False}
     if tex.encoding == "linear":
         # not raw=True: the spectral variants refuse raw RGB textures; a bitmap
         # marked linear is taken as it is in RGB and upsampled in spectral
@@ -174,7 +176,26 @@ def _light(light):
         return {"type": "directional", "direction": light.direction, "irradiance": {"type": "rgb", "value": light.irradiance}}
     if light.type == "constant":
         return {"type": "constant", "radiance": {"type": "rgb", "value": light.radiance}}
+    if light.file.lower().endswith(".exr"):
+        return {"type": "envmap", "bitmap": _exr_bitmap(light.file), "scale": light.scale}
     return {"type": "envmap", "filename": light.file, "scale": light.scale}
+
+
+def _exr_bitmap(path: str) -> mi.Bitmap:
+    """An EXR file as a linear float32 RGB bitmap, read by the OpenEXR package.
+
+    Mitsuba 3.9.1's own EXR reader never returns when Dr.Jit's thread pool
+    has one thread (``render.threads = 1``, or a process confined to one
+    CPU): reading the pixels here and handing Mitsuba the array avoids it.
+    """
+    import OpenEXR
+
+    with OpenEXR.File(str(path), separate_channels=True) as f:
+        channels = f.channels()
+        names = [c for c in ("R", "G", "B") if c in channels] or sorted(channels)[:1]
+        planes = [np.asarray(channels[c].pixels, np.float32) for c in names]
+    rgb = np.stack(planes * 3 if len(planes) == 1 else planes, axis=2)
+    return mi.Bitmap(np.ascontiguousarray(rgb), mi.Bitmap.PixelFormat.RGB)
 
 
 def _any_up(light):

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import errno
+import os
 from pathlib import Path
 
 import numpy as np
@@ -30,4 +32,17 @@ def write_exr(path: str | Path, channels: dict) -> None:
     with atomic_path(path) as tmp:
         with OpenEXR.File(header, data) as f:
             f.write(str(tmp))
+        _check_written(tmp)
+
+
+def _check_written(tmp: Path) -> None:
+    """Read the file back: OpenEXR does not report every failed write (a small file on a full disk)."""
+    try:
+        with OpenEXR.File(str(tmp)) as f:
+            f.channels()
+    except Exception as e:
+        st = os.statvfs(tmp.parent)
+        if st.f_bavail == 0:
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(tmp)) from e
+        raise RuntimeError(f"{tmp.name}: OpenEXR wrote a file it cannot read back ({e})") from e
 

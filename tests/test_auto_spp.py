@@ -227,7 +227,8 @@ def test_noisy_flat_field_temporal_variance_is_the_sensors(tmp_path):
     must equal the sensor model's within 2 %.
     """
     measured, predicted, r = temporal_variance(load_config(card_config(tmp_path, "auto")))
-    print(f"noisy flat field, spp auto ({r['spp_used']}, ratio {r['mc_noise_ratio_achieved']:.3f}, coverage {r['mc_coverage_achieved']:.3f}): "
+    print(f"noisy flat field, spp auto ({r['spp_used']} used, {r['spp_rendered']} rendered, ratio {r['mc_noise_ratio_achieved']:.3f}, "
+          f"coverage {r['mc_coverage_achieved']:.3f}): "
           f"temporal variance {measured:.2f} DN^2, predicted {predicted:.2f} ({measured / predicted - 1:+.2%})")
     assert r["mc_noise_ratio_achieved"] <= 0.1 and r["mc_coverage_achieved"] >= 0.99 and r["spp_used"] > 16
     assert measured == pytest.approx(predicted, rel=0.02)
@@ -236,4 +237,5 @@ def test_noisy_flat_field_temporal_variance_is_the_sensors(tmp_path):
 def test_noisy_flat_field_at_a_low_fixed_spp_shows_the_monte_carlo_noise(tmp_path):
     """Negative control: at 2 spp the path tracer's noise adds some 20 % to the temporal variance (12 frames: 1 % scatter)."""
     measured, predicted, _ = temporal_variance(load_config(card_config(tmp_path, 2)), frames=12)
+    print(f"noisy flat field at a fixed 2 spp: temporal variance {measured / predicted - 1:+.1%} above the sensor model (must exceed 5 %)")
     assert measured > 1.05 * predicted

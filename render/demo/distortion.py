@@ -4,8 +4,8 @@ The lecture: a real lens maps a ray at normalised position ``(x, y)`` to
 ``(x, y) (1 + k1 r^2 + k2 r^4 + ...)`` (Brown-Conrady, OpenCV's order and
 meaning), so straight lines that do not pass through the centre bow:
 outwards for ``k1 < 0`` (barrel), inwards for ``k1 > 0`` (pincushion).
-The demo renders a chessboard (``scenes/demo_grid.toml``, the straight
-grid) and a town-house front (``scenes/demo_facade.toml``, the photograph)
+The demo renders a chessboard (``scenes/demos/chessboard_wall.toml``, the straight
+grid) and a town-house front (``scenes/demos/town_house.toml``, the photograph)
 through the config's pinhole camera with each of ``[demo] k1``.
 
 **What is measured.** ``cv2.findChessboardCornersSB`` finds the board's
@@ -47,6 +47,7 @@ from pydantic import AfterValidator, Field
 
 from .base import Outcome, PictureCfg, Row, picture_problems, picture_variant, raise_problems, render_all
 from .measure import sagitta
+from .plot import ACCENT, formula_box, new_figure, show_picture
 
 NAME = "distortion"
 CONCEPT = "barrel and pincushion distortion of straight lines, undone by cv2.undistort"
@@ -253,8 +254,6 @@ def run(ctx, settings: list[Setting], progress=None) -> Outcome:
             rows.append(Row(f"sagitta of the {line} grid line, k1 = {s.k1:g}", sp[line], sm[line], "px", TOLERANCE_PX))
         for line in ("top", "left"):
             rows.append(Row(f"sagitta of the {line} grid line after cv2.undistort, k1 = {s.k1:g}", 0.0, su[line], "px", TOLERANCE_PX))
-    from .figures import distortion_figure
-
     fig = distortion_figure(ctx, settings, frames, photo_frames, results, rows)
     bent = [r for r in rows if "undistort" not in r.quantity]
     straight = [r for r in rows if "undistort" in r.quantity]
@@ -264,3 +263,91 @@ def run(ctx, settings: list[Setting], progress=None) -> Outcome:
             f"{max(abs(r.error) for r in bent):.3f} px; after cv2.undistort largest |sagitta| {max(abs(r.measured) for r in straight):.3f} px "
             f"(tolerance {TOLERANCE_PX:g} px)")
     return Outcome(rows, fig, line)
+
+
+# ------------------------------------------------------------------ the figure
+def _k1_text(k1: float) -> str:
+    return "0" if k1 == 0 else f"{k1:+g}"
+
+
+def _kind(k1: float) -> str:
+    return "barrel" if k1 < 0 else "pincushion" if k1 > 0 else "no distortion"
+
+
+def _draw_line_fit(ax, grid: np.ndarray, colour: str) -> None:
+    """Corners of the top row and left column, and the chords through their ends."""
+    for pts in (grid[0], grid[:, 0]):
+        ax.plot(pts[:, 0], pts[:, 1], color=colour, lw=1.2, marker="o", ms=2.2)
+        ax.plot(pts[[0, -1], 0], pts[[0, -1], 1], color="k", lw=0.9, ls=(0, (4, 2)))
+
+
+def distortion_figure(ctx, settings, frames, photo_frames, results, rows):
+    """Photographs and boards through barrel, none and pincushion; sagitta against k1; the board undistorted."""
+    from dataclasses import replace
+
+    shown = [k for k, s in enumerate(settings) if s.picture is not None]
+    if not shown:
+        ks = [s.k1 for s in settings]
+        shown = sorted({int(np.argmin(ks)), int(np.argmin(np.abs(ks))), int(np.argmax(ks))})
+    n = len(shown)
+    has_photo = bool(photo_frames)
+    fig = new_figure((13.33, 10.0 if has_photo else 7.5))
+    gs = fig.add_gridspec(3 if has_photo else 2, 1, height_ratios=[1.0, 1.0, 1.05][: 3 if has_photo else 2])
+    r0 = 0
+    if has_photo:
+        top = gs[0].subgridspec(1, n)
+        for col, (k, pf) in enumerate(zip(shown, photo_frames)):
+            ax = fig.add_subplot(top[0, col])
+            show_picture(ax, pf.image, f"k1 = {_k1_text(settings[k].k1)}: {_kind(settings[k].k1)}", fontsize=10.5)
+        r0 = 1
+    mid = gs[r0].subgridspec(1, n)
+    for col, k in enumerate(shown):
+        ax = fig.add_subplot(mid[0, col])
+        res = results[k]
+        show_picture(ax, frames[k].image, f"sagitta of the top line: {res['sagitta']['top']:+.2f} px measured, "
+                                          f"{res['sagitta_predicted']['top']:+.2f} px predicted", fontsize=9.5)
+        _draw_line_fit(ax, res["found"], ACCENT[0])
+    bottom = gs[r0 + 1].subgridspec(1, 2, width_ratios=[1.25, 1.0])
+    ax = fig.add_subplot(bottom[0, 0])
+    cam0 = settings[0].loaded.camera
+    grid_w = _grid_world(ctx.loaded.scene.object(ctx.cfg.board))
+    ks = np.array([s.k1 for s in settings])
+    kk = np.linspace(ks.min(), ks.max(), 61)
+    curves = {"top": [], "left": []}
+    centre = (cam0.K[0, 2], cam0.K[1, 2])
+    for k in kk:
+        dist = cam0.dist.copy()
+        dist[0] = k
+        c = replace(cam0, dist=dist)
+        g = c.project(grid_w.reshape(-1, 3)).reshape(grid_w.shape[0], grid_w.shape[1], 2)
+        sg = line_sagittas(g, centre)
+        for line in curves:
+            curves[line].append(sg[line])
+    for line, colour in (("top", ACCENT[0]), ("left", ACCENT[1])):
+        ax.plot(kk, curves[line], color=colour, lw=1.5, label=f"{line} line: model (projected corners)")
+        ax.plot(ks, [r["sagitta"][line] for r in results], ls="none", marker="o", ms=7, mfc="none", mew=2, color=colour,
+                label=f"{line} line: measured (cv2.findChessboardCornersSB)")
+        ax.plot(ks, [r["sagitta_undistorted"][line] for r in results], ls="none", marker="s", ms=5, color=colour, alpha=0.7,
+                label=f"{line} line after cv2.undistort")
+    ax.axhline(0.0, color="0.5", lw=0.8)
+    ax.set_xlabel("k1 (OpenCV's first radial coefficient)")
+    ax.set_ylabel("sagitta of the grid line (px, + = bows outwards)")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8, loc="upper right")
+    formula_box(ax, "x_d = x (1 + k1 r² + k2 r⁴ + k3 r⁶) + tangential\n"
+                    "k1 < 0: barrel (lines bow outwards)\nk1 > 0: pincushion (inwards)\n"
+                    f"tolerance ±{_tolerance(rows):g} px", loc="lower left", fontsize=9)
+    # the most distorted board, undistorted
+    k = int(np.argmax(np.abs(ks)))
+    res = results[k]
+    ax = fig.add_subplot(bottom[0, 1])
+    su = res["sagitta_undistorted"]
+    show_picture(ax, res["undistorted"], f"k1 = {_k1_text(ks[k])} after cv2.undistort(K, dist of the JSON):\n"
+                                        f"sagitta top {su['top']:+.3f} px, left {su['left']:+.3f} px", fontsize=9.5)
+    _draw_line_fit(ax, res["found_undistorted"], ACCENT[2])
+    fig.suptitle("Radial distortion: the same straight lines through barrel and pincushion lenses", fontsize=14)
+    return fig
+
+
+def _tolerance(rows) -> float:  # the tolerance every row states (the same for all)
+    return rows[0].tolerance

@@ -82,7 +82,7 @@ def run(ctx, loaded, progress=None) -> Outcome:
     formula_box(fig.axes[0], "c = (f / N) · fx · |1/z − 1/s_o|  (px)\nfx = s_i / pitch, s_i = f s_o / (s_o − f)", loc="upper right", fontsize=8)
     big = [r for r in rows if r.predicted >= SHARP_PX]
     worst = max((abs(r.measured / r.predicted - 1.0) for r in big), default=float("nan"))
-    line = (f"c = (f/N) fx |1/z - 1/s_o| over {len(result.settings)} lens settings x {len(rows) // max(len(result.settings), 1)} disks: "
+    line = (f"c = (f/N) fx |1/z - 1/s_o| over {len(result.settings)} lens settings x {len(result.rows) // max(len(result.settings), 1)} disks: "
             f"measured within {worst:.1%} of the thin lens where it predicts >= {SHARP_PX:g} px (tolerance {REL_TOLERANCE:.0%}), "
             f"within {max((abs(r.error) for r in rows if r.predicted < SHARP_PX), default=0.0):.2f} px nearer focus "
             f"(tolerance {NEAR_FOCUS_TOLERANCE_PX:g} px)" + (f"; {skipped} disks spill out of their windows, unmeasured" if skipped else ""))

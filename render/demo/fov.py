@@ -2,7 +2,7 @@
 
 The lecture's formula: a lens of focal length ``f`` in front of a sensor
 ``w`` wide sees a horizontal angle ``FOV = 2 atan(w / 2f)``. The demo
-stands a pinhole camera in a living room (``scenes/demo_room.toml``) and
+stands a pinhole camera in a living room (``scenes/demos/living_room.toml``) and
 renders it at each of ``[demo] focal_lengths_mm`` on the config's sensor
 (``camera.sensor_width_mm``).
 
@@ -46,6 +46,7 @@ from pydantic import AfterValidator, Field
 from ..validation import PositiveFloat
 from .base import DemoCfg, Outcome, Row, raise_problems, render_all
 from .measure import edge_position, edge_window, fit_line
+from .plot import ACCENT, MEASURED_STYLE, PREDICTED_STYLE, footprints, formula_box, new_figure, plan_view, ray_reach, show_picture
 
 NAME = "fov"
 CONCEPT = "field of view from focal length and sensor size"
@@ -246,8 +247,6 @@ def run(ctx, pictures: list[Picture], progress=None) -> Outcome:
     fits = [measure_picture(p, f.radiance, f.ground_truth["id"]) for p, f in zip(pictures, frames)]
     rows = [Row(f"horizontal field of view, {p.focal_length_mm:g} mm", p.predicted_deg, m["fov_deg"], "deg", TOLERANCE_DEG)
             for p, m in zip(pictures, fits)]
-    from .figures import fov_figure
-
     fig = fov_figure(ctx, pictures, frames, fits, rows)
     w_mm = pictures[0].loaded.camera.pixel_pitch_m * pictures[0].loaded.camera.width * 1e3
     parts = ", ".join(f"{p.focal_length_mm:g} mm {r.predicted:.3f} vs {r.measured:.3f} deg" for p, r in zip(pictures, rows))
@@ -255,3 +254,87 @@ def run(ctx, pictures: list[Picture], progress=None) -> Outcome:
     line = (f"2 atan(w / 2f) on a {w_mm:g} mm sensor, predicted vs measured: {parts}; "
             f"largest error {worst:.4f} deg (tolerance {TOLERANCE_DEG:g} deg)")
     return Outcome(rows, fig, line)
+
+
+# ------------------------------------------------------------------ the figure
+def fov_figure(ctx, pictures, frames, fits, rows):
+    """Pictures at each focal length; the view cones over the floor plan; FOV against f."""
+    from matplotlib.patches import Rectangle
+
+    n = len(pictures)
+    fig = new_figure()
+    gs = fig.add_gridspec(2, 1, height_ratios=[1.0, 1.15])
+    top = gs[0].subgridspec(1, n)
+    bottom = gs[1].subgridspec(1, 2, width_ratios=[1.0, 1.35])
+    order = sorted(range(n), key=lambda k: pictures[k].focal_length_mm)
+    widest = order[0]
+    for k in range(n):
+        p, fr, m, r = pictures[k], frames[k], fits[k], rows[k]
+        ax = fig.add_subplot(top[0, k])
+        show_picture(ax, fr.image, f"f = {p.focal_length_mm:g} mm: {r.measured:.3f}° measured\n(2 atan(w/2f) = {r.predicted:.3f}°)", fontsize=10)
+        ax.plot(m["u"], m["below"], ls="none", marker="^", ms=3.5, mew=0, color="#00c8ff")
+        if k == widest:
+            cam_w = p.loaded.camera
+            for j in order[1:]:
+                cj, mj = pictures[j].loaded.camera, fits[j]
+                s = m["fx"] / mj["fx"]
+                u0, u1 = m["cx"] + s * (-0.5 - mj["cx"]), m["cx"] + s * (cj.width - 0.5 - mj["cx"])
+                cy_w, cy_j = cam_w.K[1, 2], cj.K[1, 2]
+                v0, v1 = cy_w + s * (-0.5 - cy_j), cy_w + s * (cj.height - 0.5 - cy_j)
+                colour = ACCENT[j % len(ACCENT)]
+                ax.add_patch(Rectangle((u0, v0), u1 - u0, v1 - v0, fill=False, ec=colour, lw=1.8))
+                ax.text(u0 + 3, v0 + 3, f"{pictures[j].focal_length_mm:g} mm", color=colour, fontsize=8.5, va="top", ha="left",
+                        bbox={"fc": "white", "ec": "none", "alpha": 0.8, "pad": 1.0})
+        for spine in ax.spines.values():
+            spine.set_edgecolor(ACCENT[k % len(ACCENT)])
+            spine.set_linewidth(2.5)
+
+    # the view cones over the floor plan
+    ax = fig.add_subplot(bottom[0, 0])
+    scene = ctx.loaded.scene
+    plan_view(ax, scene)
+    cam = pictures[0].loaded.camera
+    c = cam.centre
+    fwd = cam.R[2]
+    heading = math.atan2(fwd[0], fwd[2])
+    walls = [data for kind, data, _ in footprints(scene) if kind == "line"]
+    for k in range(n):
+        half = math.radians(rows[k].measured) / 2.0
+        colour = ACCENT[k % len(ACCENT)]
+        pts = [(c[0], c[2])]
+        for a in np.linspace(heading - half, heading + half, 64):
+            d = np.array([math.sin(a), math.cos(a)])
+            pts.append(tuple(np.array([c[0], c[2]]) + ray_reach(np.array([c[0], c[2]]), d, walls) * d))
+        xs, zs = zip(*pts)
+        ax.fill(xs, zs, color=colour, alpha=0.12, lw=0)
+        ax.plot([xs[1], xs[0], xs[-1]], [zs[1], zs[0], zs[-1]], color=colour, lw=1.6, label=f"{pictures[k].focal_length_mm:g} mm: {rows[k].measured:.2f}°")
+    ax.plot([c[0]], [c[2]], marker="^", color="k", ms=9)
+    ax.annotate("camera", (c[0], c[2]), xytext=(8, -4), textcoords="offset points", fontsize=9)
+    xs_all = [e[0].point_w[0] for e in pictures[0].edges] + [c[0]]
+    ax.set_xlim(min(xs_all) - 0.6, max(xs_all) + 0.6)
+    ax.set_ylim(c[2] + 0.6, min(e[0].point_w[2] for e in pictures[0].edges) - 0.6)
+    ax.legend(loc="lower right", fontsize=8.5, framealpha=0.9)
+    ax.set_title("plan view: the same camera, the measured fields of view\n(dotted: the ruler at eye level)", fontsize=10)
+
+    # FOV against focal length
+    ax = fig.add_subplot(bottom[0, 1])
+    w_m = cam.pixel_pitch_m * cam.width
+    fs = np.array([p.focal_length_mm for p in pictures])
+    f = np.geomspace(fs.min() / 2.0, fs.max() * 2.0, 300)
+    ax.plot(f, np.degrees(2 * np.arctan(w_m * 1e3 / (2 * f))), **PREDICTED_STYLE, label="predicted: 2 atan(w / 2f)")
+    ax.plot(fs, [r.measured for r in rows], **MEASURED_STYLE, label="measured on the renders (ruler edges)")
+    for p, r in zip(pictures, rows):
+        ax.annotate(f"{r.measured:.3f}° (error {r.error:+.4f}°)", (p.focal_length_mm, r.measured), xytext=(10, 6),
+                    textcoords="offset points", fontsize=9)
+    ax.set_xscale("log")
+    ax.set_xticks(fs, [f"{v:g}" for v in fs])
+    ax.set_xticks([], minor=True)
+    ax.set_xlabel("focal length f (mm)")
+    ax.set_ylabel("horizontal field of view (degrees)")
+    ax.grid(True, alpha=0.3)
+    ax.legend(loc="lower left", fontsize=9)
+    formula_box(ax, f"FOV = 2 atan(w / 2f)\nw = {w_m * 1e3:g} mm sensor width\n"
+                    "measured: fit u = fx tan(α) + cx to the\nruler edges, FOV = angle across the picture\n"
+                    f"tolerance ±{rows[0].tolerance:g}°", loc="upper right", fontsize=9.5)
+    fig.suptitle(f"Field of view: one {w_m * 1e3:g} mm sensor behind {', '.join(f'{v:g}' for v in fs)} mm lenses", fontsize=14)
+    return fig

@@ -97,7 +97,7 @@ def edge_position(profile: ArrayLike, window: tuple) -> float:
 
 
 def stripe_centre(profile: ArrayLike, first: int, last: int, inner_first: int, inner_last: int) -> float:
-    """Centre (pixels) of a stripe on a smooth background, along a 1-D profile.
+    """Centre (pixels) of a stripe on a smooth background, along a 1-D profile (see Notes for its accuracy).
 
     Parameters
     ----------
@@ -114,9 +114,19 @@ def stripe_centre(profile: ArrayLike, first: int, last: int, inner_first: int, i
     float
         The centroid of ``profile - background`` over ``inner_first..inner_last``,
         the background being a straight line fitted to the other pixels of the
-        window. Exact for a stripe of any width and sub-pixel position sampled
-        by the box filter on a background that changes linearly; NaN when the
-        stripe is no brighter or darker than its background.
+        window (so that light changing across the window does not pull the
+        centroid); NaN when the stripe is no brighter or darker than its
+        background.
+
+    Notes
+    -----
+    The centroid of a box-filtered stripe ``w`` pixels wide is off its centre
+    by ``(e (1 - e) - d (1 - d)) / 2 w`` pixels, ``d`` and ``e`` the fractions
+    of the end pixels the stripe leaves uncovered and covers: at most
+    ``1 / 8w``, and 0 on average over the stripe's sub-pixel phase. Along a
+    line that slants across the rows the phase turns over every few rows, and
+    a straight line fitted through many rows averages it away; an upright
+    line keeps one phase, which shifts it sideways without turning it.
     """
     p = np.asarray(profile, np.float64)
     x_bg = np.r_[np.arange(first, inner_first), np.arange(inner_last + 1, last + 1)]

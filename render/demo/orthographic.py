@@ -5,8 +5,9 @@ so parallel lines that recede meet in the picture at their vanishing point
 ``K R d`` (``d`` their direction); an orthographic camera maps ``(x, y, z)``
 to ``(x, y) / m`` (``m`` metres per pixel), so they stay parallel and
 distant things are not smaller. The demo renders a country road
-(``scenes/demo_road.toml``) through the config's pinhole camera and through
-an orthographic camera looking the same way (``[demo] metres_per_pixel``;
+(``scenes/demos/country_road.toml``) through the config's pinhole camera and through
+an orthographic camera looking the same way (``[demo] orthographic_width_m``
+across;
 moved back along its axis by ``orthographic_backoff_m``, which an
 orthographic picture does not see, so that no ray starts under the
 ground).
@@ -15,8 +16,11 @@ ground).
 parallel in the world. In every picture row that crosses a line between
 clear asphalt, the line's centre is the centroid of its light above the
 asphalt (:func:`render.demo.measure.stripe_centre`; the asphalt's level is a
-straight line fitted to the pixels either side, and the centroid of a
-box-filtered stripe is exact). A straight line ``u = a v + b`` fitted through
+straight line fitted to the pixels either side). A box-filtered stripe's
+centroid depends on its sub-pixel phase by at most ``1/8w`` px (``w`` its
+width), zero on average: along a slanting line the phase turns over every
+few rows and the fit averages it away; an upright line keeps one phase,
+which moves it sideways without turning it. A straight line ``u = a v + b`` fitted through
 the centres of each edge line gives its direction in the picture; the
 measured convergence is the angle between the two fitted lines (positive
 when they close towards the top of the picture), and in perspective their
@@ -50,6 +54,7 @@ from pydantic import AfterValidator, Field
 from ..validation import PositiveFloat
 from .base import DemoCfg, Outcome, Row, raise_problems, render_all
 from .measure import fit_line, stripe_centre
+from .plot import ACCENT, PREDICTED_STYLE, new_figure, show_picture
 
 NAME = "orthographic"
 CONCEPT = "perspective against orthographic projection: parallel lines converge or stay parallel"
@@ -74,8 +79,8 @@ def _distinct(values):
 class Cfg(DemoCfg):
     """``[demo]`` of ``render demo orthographic``."""
 
-    #: the orthographic camera's scale (metres on the object per pixel)
-    metres_per_pixel: PositiveFloat
+    #: the width of the orthographic picture on the objects (metres): its scale is this over camera.width
+    orthographic_width_m: PositiveFloat
     #: the orthographic camera stands this far behind the perspective one, on the same axis
     orthographic_backoff_m: Annotated[float, Field(ge=0)] = 100.0
     #: two rectangles of the scene that are parallel lines (the measurement targets)
@@ -207,15 +212,15 @@ def prepare(ctx) -> list[View]:
         for k in ("fx", "fy", "skew", "focal_length_mm", "sensor_width_mm", "fov_deg"):
             c.pop(k, None)
         c["model"] = "orthographic"
-        c["metres_per_pixel"] = cfg.metres_per_pixel
+        c["metres_per_pixel"] = cfg.orthographic_width_m / cam.width
         if "position" in c:
             c["position"] = (np.asarray(c["position"], float) - cfg.orthographic_backoff_m * cam.R[2]).tolist()
         else:  # R, t: the centre moves back along the axis, t = -R C
             c["t"] = (np.asarray(c["t"], float) + cfg.orthographic_backoff_m * np.array([0.0, 0.0, 1.0])).tolist()
 
-    ortho = ctx.variant(edit=to_orthographic, keys={"camera.metres_per_pixel": "demo.metres_per_pixel"})
+    ortho = ctx.variant(edit=to_orthographic, keys={"camera.metres_per_pixel": "demo.orthographic_width_m"})
     views = []
-    for label, lv, key in (("perspective", loaded, "camera.look_at"), ("orthographic", ortho, "demo.metres_per_pixel")):
+    for label, lv, key in (("perspective", loaded, "camera.look_at"), ("orthographic", ortho, "demo.orthographic_width_m")):
         c = lv.camera
         per_line, projected = [], []
         for line in lines:
@@ -293,8 +298,6 @@ def run(ctx, views: list[View], progress=None) -> Outcome:
     if p.vanishing_point is not None and mp["vanishing_point"] is not None:
         rows.append(Row("vanishing point u, perspective", float(p.vanishing_point[0]), float(mp["vanishing_point"][0]), "px", TOLERANCE_VP_PX))
         rows.append(Row("vanishing point v, perspective", float(p.vanishing_point[1]), float(mp["vanishing_point"][1]), "px", TOLERANCE_VP_PX))
-    from .figures import orthographic_figure
-
     fig = orthographic_figure(ctx, views, frames, results, rows)
     r_p, r_o = rows[0], rows[1]
     line = (f"angle between parallel road lines: perspective predicted {r_p.predicted:.3f} deg, measured {r_p.measured:.3f} deg "
@@ -303,3 +306,75 @@ def run(ctx, views: list[View], progress=None) -> Outcome:
     if len(rows) > 2:
         line += f"; vanishing point within {max(abs(rows[2].error), abs(rows[3].error)):.2f} px of K R d (tolerance {TOLERANCE_VP_PX:g} px)"
     return Outcome(rows, fig, line)
+
+
+# ------------------------------------------------------------------ the figure
+def _draw_fit(ax, a: float, b: float, v0: float, v1: float, colour: str) -> None:
+    v = np.array([v0, v1])
+    ax.plot(a * v + b, v, color=colour, lw=1.3, ls=(0, (5, 3)))
+
+
+def orthographic_figure(ctx, views, frames, results, rows):
+    """Both pictures with the fitted lines; the gap between the lines against the row; the formulas."""
+    fig = new_figure((13.33, 8.6))
+    gs = fig.add_gridspec(2, 2, height_ratios=[1.45, 1.0], width_ratios=[1.0, 1.0])
+    cyan = "#00c8ff"
+    for k, (view, fr, m, r) in enumerate(zip(views, frames, results, rows)):
+        ax = fig.add_subplot(gs[0, k])
+        cam = view.loaded.camera
+        if view.label == "perspective":
+            title = (f"perspective: (x, y, z) → (f x/z, f y/z)\nthe parallel lines meet at {r.measured:.3f}° "
+                     f"(predicted {r.predicted:.3f}°)")
+        else:
+            title = (f"orthographic: (x, y, z) → (x, y) / m, m = {cam.metres_per_pixel:g} m/px\n"
+                     f"the lines stay parallel: {r.measured:+.4f}° (predicted 0°)")
+        show_picture(ax, fr.image, title, fontsize=10.5)
+        top = 0.0
+        vp = m["vanishing_point"]
+        if view.label == "perspective" and vp is not None and -0.5 <= vp[1] <= cam.height:
+            top = vp[1]
+        for (a, b, _), (vs, us) in zip(m["fits"], m["centres"]):
+            _draw_fit(ax, a, b, top, cam.height - 0.5, cyan)
+            ax.plot(us[::10], vs[::10], ls="none", marker=".", ms=2.5, color="#ff3d7f")
+        if view.label == "perspective" and view.vanishing_point is not None and vp is not None:
+            ax.plot(*view.vanishing_point, marker="x", ms=11, mew=2, color="k", label="predicted K R d")
+            ax.plot(*vp, marker="o", ms=9, mfc="none", mew=1.8, color="#ff3d7f", label="measured: the fitted lines meet")
+            ax.legend(loc="lower right", fontsize=8.5, framealpha=0.85)
+        ax.set_xlim(-0.5, cam.width - 0.5)
+        ax.set_ylim(cam.height - 0.5, -0.5)
+
+    ax = fig.add_subplot(gs[1, 0])
+    styles = {"perspective": ACCENT[0], "orthographic": ACCENT[1]}
+    for view, m in zip(views, results):
+        (vl, ul), (vr, ur) = m["centres"]
+        common, il, ir = np.intersect1d(vl, vr, return_indices=True)
+        gap = ur[ir] - ul[il]
+        cam = view.loaded.camera
+        v = np.linspace(0, cam.height - 1, 200)
+        (ul0, vl0, sl, _), (ur0, vr0, sr, _) = view.predicted_lines  # the model's lines
+        pred = (ur0 + (v - vr0) * sr) - (ul0 + (v - vl0) * sl)
+        ax.plot(v, pred, **{**PREDICTED_STYLE, "color": styles[view.label]}, label=f"{view.label}: the model")
+        ax.plot(common[::8], gap[::8], ls="none", marker="o", ms=4, mfc="none", mew=1.2, color=styles[view.label],
+                label=f"{view.label}: measured")
+    ax.set_xlabel("picture row v (px, 0 = top)")
+    ax.set_ylabel("distance between the lines (px)")
+    ax.set_ylim(bottom=0)
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8.5, loc="upper left")
+    ax.set_title("distant things are smaller in perspective only", fontsize=10.5)
+
+    ax = fig.add_subplot(gs[1, 1])
+    ax.axis("off")
+    text = ["Lines parallel in the world (direction d):",
+            "  perspective: they meet at the vanishing point K R d",
+            "  orthographic: they stay parallel, no vanishing point", "",
+            "Measured: each line's centre in every picture row (its",
+            "centroid above the asphalt); a straight line u = a v + b",
+            "through each; the angle between them, where they cross.", ""]
+    for r in rows:
+        text.append(f"{r.quantity}:\n    predicted {r.predicted:.3f} {r.unit}, measured {r.measured:.3f} {r.unit}, "
+                    f"error {r.error:+.4f} (tolerance ±{r.tolerance:g})")
+    ax.text(0.0, 1.0, "\n".join(text), va="top", ha="left", fontsize=9.5,
+            bbox={"boxstyle": "round,pad=0.6", "fc": "#fffbe8", "ec": "0.6"}, transform=ax.transAxes)
+    fig.suptitle("Perspective against orthographic projection: the same road, the same viewing direction", fontsize=14)
+    return fig

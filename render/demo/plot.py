@@ -61,3 +61,63 @@ def display(radiance: np.ndarray, white: float) -> np.ndarray:
     from ..isp.encode import srgb_8bit
 
     return srgb_8bit(np.clip(np.asarray(radiance, np.float64) / white, 0.0, 1.0))
+
+
+def footprints(scene):
+    """``(kind, data, name)`` of every object seen from above (x right, z down the page)."""
+    out = []
+    for obj in scene.objects:
+        M = obj.to_world()
+        R, t = M[:3, :3], M[:3, 3]
+        if obj.shape in ("sphere", "cylinder", "disk") and obj.shape != "disk":
+            r = obj.radius * float(obj.scale_vector()[0])
+            out.append(("circle", (t[0], t[2], r), obj.name))
+        elif obj.shape == "box":
+            sx, sy, sz = (np.asarray(obj.size) / 2.0)
+            corners = np.array([[a * sx, 0.0, b * sz] for a, b in ((-1, -1), (1, -1), (1, 1), (-1, 1))])
+            p = (R @ corners.T).T + t
+            out.append(("polygon", p[:, [0, 2]], obj.name))
+        elif obj.shape in ("rectangle", "chessboard"):
+            n = R[:, 2]
+            if abs(n[1]) > 0.9:  # floor, ceiling, rugs: not drawn
+                continue
+            w = obj.size[0] / 2.0 if obj.shape == "rectangle" else obj.board_size_m()[0] / 2.0
+            p = (R @ np.array([[-w, 0, 0], [w, 0, 0]]).T).T + t
+            out.append(("line", p[:, [0, 2]], obj.name))
+    return out
+
+
+def ray_reach(origin: np.ndarray, d: np.ndarray, walls: list, far: float = 50.0) -> float:
+    """Distance along a ray in the plan (x, z) to the first wall segment it meets."""
+    best = far
+    for seg in walls:
+        a, b = np.asarray(seg[0], float), np.asarray(seg[1], float)
+        e = b - a
+        det = d[0] * (-e[1]) - d[1] * (-e[0])
+        if abs(det) < 1e-12:
+            continue
+        r = a - origin
+        t = (r[0] * (-e[1]) - r[1] * (-e[0])) / det
+        s = (d[0] * r[1] - d[1] * r[0]) / det
+        if t > 1e-9 and -1e-9 <= s <= 1 + 1e-9:
+            best = min(best, t)
+    return best
+
+
+def plan_view(ax: Axes, scene, highlight_prefix: str = "ruler") -> None:
+    """Draw the scene from above: walls as lines, furniture as outlines."""
+    from matplotlib.patches import Circle, Polygon
+
+    for kind, data, name in footprints(scene):
+        hl = name is not None and name.startswith(highlight_prefix)
+        if kind == "circle":
+            ax.add_patch(Circle(data[:2], data[2], fill=True, fc="0.85", ec="0.45", lw=0.8))
+        elif kind == "polygon":
+            ax.add_patch(Polygon(data, closed=True, fill=True, fc="0.85", ec="0.45", lw=0.8))
+        else:
+            ax.plot(data[:, 0], data[:, 1], color="k" if hl else "0.3", lw=3.0 if hl else 1.5, ls=(0, (1, 1)) if hl else "-",
+                    solid_capstyle="butt")
+    ax.set_aspect("equal")
+    ax.invert_yaxis()
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("z (m)")

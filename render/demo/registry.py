@@ -10,6 +10,7 @@ from ..errors import InputError
 #: demo name -> module of render.demo (imported when asked for)
 DEMOS = {
     "fov": "fov",
+    "dolly_zoom": "dolly_zoom",
     "orthographic": "orthographic",
     "distortion": "distortion",
     "vignetting": "vignetting",

@@ -51,6 +51,7 @@ import numpy as np
 from pydantic import Field
 
 from .base import Outcome, PictureCfg, Row, picture_problems, picture_variant, raise_problems, render_all
+from .plot import ACCENT, formula_box, new_figure, show_picture
 
 NAME = "vignetting"
 CONCEPT = "natural vignetting: the cos^4 fall-off (and a fisheye's sin(theta)/theta) on a flat field"
@@ -229,8 +230,6 @@ def run(ctx, cameras: list[Camera], progress=None) -> Outcome:
         what = "cos^4" if c.law == "cos4" else "sin(theta)/theta"
         for t, meas, p in zip(m["centre_deg"], m["measured"], m["predicted"]):
             rows.append(Row(f"relative illumination at {t:.2f} deg, {c.label} ({what})", float(p), float(meas), "fraction of on-axis", TOLERANCE))
-    from .figures import vignetting_figure
-
     fig = vignetting_figure(ctx, cameras, frames, photos, results, rows)
     parts = []
     for c, m in zip(cameras, results):
@@ -242,3 +241,50 @@ def run(ctx, cameras: list[Camera], progress=None) -> Outcome:
             f"{worst:.4f} (tolerance {TOLERANCE:g}; largest standard error {se:.1e})")
     return Outcome(rows, fig, line)
 
+
+# ------------------------------------------------------------------ the figure
+def vignetting_figure(ctx, cameras, frames, photos, results, rows):
+    """Photographs and flat fields through both lenses; relative illumination against theta; the residuals."""
+    fig = new_figure((13.33, 7.8))
+    gs = fig.add_gridspec(1, 2, width_ratios=[1.0, 1.05])
+    pics = [(f"{c.label}: a photograph", p.image) for c, p in zip([c for c in cameras if c.picture is not None], photos)]
+    pics += [(f"{c.label}: the flat field", f.image) for c, f in zip(cameras, frames)]
+    ncol = 2 if len(pics) > 1 else 1
+    left = gs[0].subgridspec((len(pics) + ncol - 1) // ncol, ncol)
+    for k, (title, img) in enumerate(pics):
+        ax = fig.add_subplot(left[k // ncol, k % ncol])
+        show_picture(ax, img, title, fontsize=9.5)
+    right = gs[1].subgridspec(2, 1, height_ratios=[1.7, 1.0])
+    ax = fig.add_subplot(right[0, 0])
+    ax2 = fig.add_subplot(right[1, 0])
+    t = np.linspace(0.0, math.pi / 2, 300)
+    for k, (c, m) in enumerate(zip(cameras, results)):
+        colour = ACCENT[k % len(ACCENT)]
+        name = "cos⁴θ" if c.law == "cos4" else "sin θ / θ"
+        top_deg = max(m["centre_deg"].max(), 1.0)
+        tt = t[np.degrees(t) <= top_deg + 10]
+        ax.plot(np.degrees(tt), law(c.law, tt), color=colour, lw=1.5, label=f"{c.label}: predicted {name}")
+        ax.plot(m["centre_deg"], m["measured"], ls="none", marker="o", ms=5, mfc="none", mew=1.5, color=colour,
+                label=f"{c.label}: measured (raw DN, rings of {ctx.cfg.bin_deg:g}°)")
+        ax2.errorbar(m["centre_deg"], m["measured"] - m["predicted"], yerr=m["stderr"], ls="none", marker="o", ms=4,
+                     color=colour, capsize=2, label=c.label)
+    ax.set_xlabel("θ: angle of the pixel's chief ray from the axis (degrees)")
+    ax.set_ylabel("E(θ) / E(0)")
+    ax.set_ylim(0, 1.05)
+    ax.set_xlim(0, None)
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8.5, loc="lower left")
+    formula_box(ax, "camera equation: E = π L T / (4 N²) · cos⁴θ\n(rectilinear lens, flat pupil)\n"
+                    "equidistant fisheye (r = f θ), pupil facing\nthe field: E(θ) / E(0) = sin θ / θ", loc="upper right", fontsize=9.5)
+    tol = rows[0].tolerance
+    ax2.axhspan(-tol, tol, color="0.85", alpha=0.6, lw=0, label=f"tolerance ±{tol:g}")
+    ax2.axhline(0.0, color="0.4", lw=0.8)
+    ax2.set_xlabel("θ (degrees)")
+    ax2.set_ylabel("measured − predicted")
+    ax2.set_ylim(-2 * tol, 2 * tol)
+    ax2.grid(True, alpha=0.3)
+    ax2.legend(fontsize=8, loc="upper left")
+    ax2.set_title("error bars: standard error of each ring's mean", fontsize=9.5)
+    fov = cameras[0].loaded.camera.fov_deg()[0]
+    fig.suptitle(f"Natural vignetting: one sensor behind a {fov:.0f}° pinhole and a fisheye, measured on a flat field", fontsize=14)
+    return fig

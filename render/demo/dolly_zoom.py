@@ -229,6 +229,8 @@ def target_scale(cam_frame: Frame, t: Target, radiance: np.ndarray, ids: np.ndar
         if math.isfinite(p):
             pos.append(p)
             along.append(t.along_m[k])
+    if len(pos) < 2:
+        return float("nan"), len(pos)
     a, _, _ = fit_line(along, pos)
     return abs(a), len(pos)
 
@@ -239,15 +241,20 @@ def run(ctx, plan, progress=None) -> Outcome:
     cam0 = frames[0].loaded.camera
     pitch = cam0.pixel_pitch_m
     z_bg0 = float(cam0.depth(background.points_w.mean(axis=0, keepdims=True))[0])
-    results = []
+    results, problems = [], []
     for f, r in zip(frames, rendered):
         s_px_m, n_s = target_scale(f, subject, r.radiance, r.ground_truth["id"])
         b_px_m, n_b = target_scale(f, background, r.radiance, r.ground_truth["id"])
+        for t, n in ((subject, n_s), (background, n_b)):
+            if n < MIN_EDGES and not problems:
+                problems.append(f"demo.end_distance_m: with the camera {f.distance_m:.3g} m from the subject only {n} edges of "
+                                f"{t.name!r} show in the rendered picture (at least {MIN_EDGES}): something stands in front of it")
         z_bg = float(f.loaded.camera.depth(background.points_w.mean(axis=0, keepdims=True))[0])
         results.append({"subject_px": s_px_m * subject.length_m, "background_px_per_m": b_px_m, "edges": (n_s, n_b),
                         "predicted_subject_px": f.focal_length_mm * 1e-3 / pitch * subject.length_m / f.distance_m,
                         "predicted_magnification": (f.focal_length_mm / frames[0].focal_length_mm) * z_bg0 / z_bg,
                         "background_depth_m": z_bg})
+    raise_problems(problems, ctx)  # nothing is written: the demonstration is impossible from there
     b0 = results[0]["background_px_per_m"]
     rows = []
     for f, m in zip(frames, results):

@@ -219,8 +219,9 @@ def measure_picture(pic: Picture, radiance: np.ndarray, ids: np.ndarray) -> dict
 
     Returns
     -------
-    dict
-        ``fx``, ``cx`` (pixels), ``fov_deg``, ``rms_px`` (residual of the
+    dict or None
+        ``None`` when fewer than :data:`MIN_EDGES` edges show (something
+        stands in front of the ruler); else ``fx``, ``cx`` (pixels), ``fov_deg``, ``rms_px`` (residual of the
         fit), ``u`` and ``tan`` (the edges used), ``rows`` (the mean band row
         of each) and ``below`` (a row just under the band, for markers).
     """
@@ -236,6 +237,8 @@ def measure_picture(pic: Picture, radiance: np.ndarray, ids: np.ndarray) -> dict
             tans.append(tan)
             rows_used.append(float(np.mean(rows)))
             below.append(float(max(rows)) + 3.0)
+    if len(us) < MIN_EDGES:
+        return None
     fx, cx, rms = fit_line(tans, us)
     W = pic.loaded.camera.width
     fov = math.degrees(math.atan((cx + 0.5) / fx) + math.atan((W - 0.5 - cx) / fx))
@@ -245,6 +248,9 @@ def measure_picture(pic: Picture, radiance: np.ndarray, ids: np.ndarray) -> dict
 def run(ctx, pictures: list[Picture], progress=None) -> Outcome:
     frames = render_all([p.loaded for p in pictures], progress)
     fits = [measure_picture(p, f.radiance, f.ground_truth["id"]) for p, f in zip(pictures, frames)]
+    i_of = {f: i for i, f in enumerate(ctx.cfg.focal_lengths_mm)}
+    raise_problems([f"demo.focal_lengths_mm[{i_of[p.focal_length_mm]}]: at {p.focal_length_mm:g} mm fewer than {MIN_EDGES} ruler edges "
+                    "show in the rendered picture: something stands in front of the ruler" for p, m in zip(pictures, fits) if m is None], ctx)
     rows = [Row(f"horizontal field of view, {p.focal_length_mm:g} mm", p.predicted_deg, m["fov_deg"], "deg", TOLERANCE_DEG)
             for p, m in zip(pictures, fits)]
     fig = fov_figure(ctx, pictures, frames, fits, rows)

@@ -33,13 +33,16 @@ front of a line.
 camera model (the pinhole ``K [R | t]``) and the vanishing point ``K R d``.
 Orthographic: 0 (and no vanishing point).
 
-**Tolerance.** Each row's centre has the Monte Carlo noise of the sky's
-light and the antialiasing: measured on the shipped config, 0.02 px rms at
-the ``--quick`` 16 spp. A straight-line fit over a few hundred rows puts
-each line's direction within about 0.002 degrees and the angle between them
-within 0.003 degrees; the vanishing point, 100 to 300 px beyond the last
-measured row, within 0.2 px. The tolerances (:data:`TOLERANCE_DEG`,
-:data:`TOLERANCE_VP_PX`) are several times these.
+**Tolerance.** Each row's centre carries the stripe's phase error and the
+Monte Carlo noise of the sky's light and the antialiasing: the fitted lines'
+residuals are 0.06 px rms in perspective and 0.03 px orthographic at the
+``--quick`` size (480 px, 16 spp), 0.03 px at the shipped size. Fitted over
+250 to 640 rows, a line's direction is good to about 0.002 degrees; the
+errors measured on the shipped config are at most 0.0012 degrees for the
+angle between the lines and 0.013 px for the vanishing point, which lies a
+few dozen rows beyond the last measured one. The tolerances
+(:data:`TOLERANCE_DEG`, 0.02 degrees; :data:`TOLERANCE_VP_PX`, 1 px) leave
+room for configs that put the lines or the vanishing point further out.
 """
 
 from __future__ import annotations
@@ -246,7 +249,7 @@ def prepare(ctx) -> list[View]:
 
 
 def measure_view(view: View, radiance: np.ndarray, ids: np.ndarray, allowed_ids: set) -> dict:
-    """Fit ``u = a v + b`` to each line's measured centres; their angle and intersection."""
+    """Fit ``u = a v + b`` to each line's measured centres; their angle and intersection (``None``: too few rows show a line)."""
     luma = np.asarray(radiance, np.float64).sum(axis=2)
     fits, centres = [], []
     for rows in view.rows:
@@ -258,6 +261,8 @@ def measure_view(view: View, radiance: np.ndarray, ids: np.ndarray, allowed_ids:
             if math.isfinite(u):
                 vs.append(v)
                 us.append(u)
+        if len(vs) < MIN_ROWS:
+            return None
         a, b, rms = fit_line(vs, us)
         fits.append((a, b, rms))
         centres.append((np.array(vs, float), np.array(us, float)))
@@ -290,6 +295,9 @@ def run(ctx, views: list[View], progress=None) -> Outcome:
         frames += render_all([view.loaded], progress, first_index=len(frames), done_before=done, total=len(views))
         done += 1
     results = [measure_view(v, f.radiance, f.ground_truth["id"], flat) for v, f in zip(views, frames)]
+    raise_problems([f"{'camera.look_at' if v.label == 'perspective' else 'demo.orthographic_width_m'}: fewer than {MIN_ROWS} rows of the "
+                    f"{v.label} picture show a line between clear asphalt: something stands in front of the lines"
+                    for v, m in zip(views, results) if m is None], ctx)
     rows = []
     for v, m in zip(views, results):
         rows.append(Row(f"angle between the parallel lines, {v.label}", m["predicted_angle_deg"] if v.label == "perspective" else 0.0,
@@ -304,7 +312,7 @@ def run(ctx, views: list[View], progress=None) -> Outcome:
             f"(error {r_p.error:+.4f}); orthographic predicted 0, measured {r_o.measured:.4f} deg "
             f"(tolerance {TOLERANCE_DEG:g} deg)")
     if len(rows) > 2:
-        line += f"; vanishing point within {max(abs(rows[2].error), abs(rows[3].error)):.2f} px of K R d (tolerance {TOLERANCE_VP_PX:g} px)"
+        line += f"; vanishing point within {max(abs(rows[2].error), abs(rows[3].error)):.3f} px of K R d (tolerance {TOLERANCE_VP_PX:g} px)"
     return Outcome(rows, fig, line)
 
 

@@ -31,14 +31,14 @@ quantisation: the raw file is what a camera would write.
 written out here, averaged over the same pixels and normalised the same way.
 
 **Tolerance** (:data:`TOLERANCE`, in units of the on-axis illumination).
-Each bin's mean has the scatter of its pixels over their number: shot
-noise (1 % of the signal on the axis at the shipped exposure, 3 % where the
-light has fallen to a tenth), 1 % PRNU, read noise and a DN of
-quantisation. At the ``--quick`` size (480 x 320) the standard error of
-the emptiest bin is about 3e-4, of the on-axis reference 2e-4; the demo
-prints the largest standard error it met (``measured.csv`` rows carry the
-bin's measurement) and the tolerance, 0.003, is about six times the worst
-combined standard error.
+Each ring's mean has the scatter of its pixels over their number: shot
+noise (0.9 % of the signal on the axis at the shipped exposure, 12 000
+electrons in green, 2.6 % where the light has fallen to a tenth), 1 %
+PRNU, read noise and quantisation, about 1.5 % per pixel in all; the
+on-axis reference adds its own error to every ring alike. The demo prints
+the largest combined standard error it met: 3.6e-4 at the shipped size,
+about 5e-4 at ``--quick`` (480 x 320, rings of 5 degrees). The tolerance,
+0.003, is six times that; the largest error seen is 0.001.
 """
 
 from __future__ import annotations

@@ -38,6 +38,15 @@ def _file_name(v: str) -> str:
     return v
 
 
+def _distinct(values: list) -> list:
+    if len(set(values)) != len(values):
+        raise ValueError(f"must not repeat a value (got {values})")
+    return values
+
+
+#: a list validator: no value twice (``Annotated[list[float], Distinct]``)
+Distinct = AfterValidator(_distinct)
+
 #: a file name from a config or scene file (resolved against that file's folder)
 FileName = Annotated[str, AfterValidator(_file_name)]
 

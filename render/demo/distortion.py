@@ -43,8 +43,9 @@ from dataclasses import dataclass
 from typing import Annotated, Optional
 
 import numpy as np
-from pydantic import AfterValidator, Field
+from pydantic import Field
 
+from ..validation import Distinct
 from .base import Outcome, PictureCfg, Row, picture_problems, picture_variant, raise_problems, render_all
 from .measure import sagitta
 from .plot import ACCENT, formula_box, new_figure, show_picture
@@ -57,17 +58,11 @@ TOLERANCE_PX = 0.2
 EDGE_MARGIN_PX = 4.0
 
 
-def _distinct(values):
-    if len(set(values)) != len(values):
-        raise ValueError(f"must not repeat a value (got {values})")
-    return values
-
-
 class Cfg(PictureCfg):
     """``[demo]`` of ``render demo distortion`` (and the photograph's keys, :class:`~render.demo.base.PictureCfg`)."""
 
     #: one rendering per value of k1 (the other coefficients as the config gives them)
-    k1: Annotated[list[float], Field(min_length=2, max_length=9), AfterValidator(_distinct)] = [-0.25, -0.12, 0.0, 0.12, 0.25]
+    k1: Annotated[list[float], Field(min_length=2, max_length=9), Distinct] = [-0.25, -0.12, 0.0, 0.12, 0.25]
     #: the chessboard object of the config's scene
     board: str = "board"
     #: the values of k1 shown as photographs (default: the smallest, 0 or the nearest, the largest)

@@ -41,9 +41,9 @@ from dataclasses import dataclass
 from typing import Annotated
 
 import numpy as np
-from pydantic import AfterValidator, Field
+from pydantic import Field
 
-from ..validation import PositiveFloat
+from ..validation import Distinct, PositiveFloat
 from .base import DemoCfg, Outcome, Row, raise_problems, render_all
 from .measure import edge_position, edge_window, fit_line
 from .plot import ACCENT, MEASURED_STYLE, PREDICTED_STYLE, footprints, formula_box, new_figure, plan_view, ray_reach, show_picture
@@ -59,19 +59,13 @@ MIN_SPAN = 0.4
 ROW_MARGIN_PX = 0.25
 
 
-def _distinct(values):
-    if len(set(values)) != len(values):
-        raise ValueError(f"must not repeat a value (got {values})")
-    return values
-
-
 class Cfg(DemoCfg):
     """``[demo]`` of ``render demo fov``."""
 
     #: one picture per focal length, on the config's sensor
-    focal_lengths_mm: Annotated[list[PositiveFloat], Field(min_length=1, max_length=6), AfterValidator(_distinct)] = [24.0, 50.0, 200.0]
+    focal_lengths_mm: Annotated[list[PositiveFloat], Field(min_length=1, max_length=6), Distinct] = [24.0, 50.0, 200.0]
     #: scene objects that are rulers: rectangles with a one-row checkerboard texture
-    rulers: Annotated[list[str], Field(min_length=1), AfterValidator(_distinct)] = ["ruler_back", "ruler_left", "ruler_right"]
+    rulers: Annotated[list[str], Field(min_length=1), Distinct] = ["ruler_back", "ruler_left", "ruler_right"]
 
 
 @dataclass(frozen=True)

@@ -52,9 +52,9 @@ from dataclasses import dataclass
 from typing import Annotated
 
 import numpy as np
-from pydantic import AfterValidator, Field
+from pydantic import Field
 
-from ..validation import PositiveFloat
+from ..validation import Distinct, PositiveFloat
 from .base import DemoCfg, Outcome, Row, raise_problems, render_all
 from .measure import fit_line, stripe_centre
 from .plot import ACCENT, PREDICTED_STYLE, new_figure, show_picture
@@ -73,12 +73,6 @@ MARGIN_PX = 0.25
 MAX_SLOPE = 1.5
 
 
-def _distinct(values):
-    if len(set(values)) != len(values):
-        raise ValueError(f"must not repeat a value (got {values})")
-    return values
-
-
 class Cfg(DemoCfg):
     """``[demo]`` of ``render demo orthographic``."""
 
@@ -87,7 +81,7 @@ class Cfg(DemoCfg):
     #: the orthographic camera stands this far behind the perspective one, on the same axis
     orthographic_backoff_m: Annotated[float, Field(ge=0)] = 100.0
     #: two rectangles of the scene that are parallel lines (the measurement targets)
-    lines: Annotated[list[str], Field(min_length=2, max_length=2), AfterValidator(_distinct)] = ["edge_line_left", "edge_line_right"]
+    lines: Annotated[list[str], Field(min_length=2, max_length=2), Distinct] = ["edge_line_left", "edge_line_right"]
     #: flat ground either side of each line (metres) taken as its background
     clear_m: PositiveFloat = 0.8
 

@@ -7,18 +7,11 @@ from __future__ import annotations
 
 from typing import Annotated, Optional
 
-from pydantic import AfterValidator, Field
+from pydantic import Field
 
-from ..validation import PositiveFloat, Strict
+from ..validation import Distinct, PositiveFloat, Strict
 
-
-def _distinct(values):
-    if len(set(values)) != len(values):
-        raise ValueError(f"must not repeat a value (got {values})")
-    return values
-
-
-SweepList = Annotated[list[PositiveFloat], Field(min_length=1, max_length=16), AfterValidator(_distinct)]
+SweepList = Annotated[list[PositiveFloat], Field(min_length=1, max_length=16), Distinct]
 
 
 class DofCfg(Strict):
@@ -27,7 +20,7 @@ class DofCfg(Strict):
     f_numbers: SweepList
     focus_distances_m: SweepList
     #: names of emissive disks of the scene facing the camera; default: every emissive disk
-    targets: Optional[Annotated[list[str], Field(min_length=1), AfterValidator(_distinct)]] = None
+    targets: Optional[Annotated[list[str], Field(min_length=1), Distinct]] = None
     #: circle of confusion for the near/far limits and the hyperfocal distance:
     #: on the sensor in mm, or in pixels (default: 1 px)
     coc_mm: Optional[PositiveFloat] = None

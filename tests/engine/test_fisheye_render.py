@@ -56,6 +56,7 @@ import pytest
 
 from render.config import validate_frame
 from render.seeds import FrameSeeds
+from tests.camera.test_fisheye import kannala_brandt  # the formula by hand, for rim points beyond 90 degrees
 from tests.helpers import ROOT, engine
 
 # ------------------------------------------------------------------ point sources
@@ -104,17 +105,6 @@ def load_sources(scene_file):
            "camera": {**copy.deepcopy(CAMERA), "R": ROTATION.tolist(), "t": t.tolist()},
            "render": {"spp": SPP, "max_depth": 1}}
     return validate_frame(scene_file.parent / "fisheye.toml", raw)
-
-
-def kannala_brandt(Pc, K, D):
-    """The formula by hand (as in tests/camera/test_fisheye.py), for rim points beyond 90 degrees."""
-    X, Y, Z = Pc[:, 0], Pc[:, 1], Pc[:, 2]
-    r = np.sqrt(X * X + Y * Y)
-    theta = np.arctan2(r, Z)
-    k1, k2, k3, k4 = D
-    theta_d = theta * (1 + k1 * theta**2 + k2 * theta**4 + k3 * theta**6 + k4 * theta**8)
-    xd, yd = theta_d * X / r, theta_d * Y / r
-    return np.stack([K[0, 0] * xd + K[0, 1] * yd + K[0, 2], K[1, 1] * yd + K[1, 2]], axis=1)
 
 
 def reference_pixels(points_w, js):

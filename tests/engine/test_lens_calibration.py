@@ -7,36 +7,33 @@ about 690 px, a 26 degree field) at f/8, focused at 1.3 m, from 10 poses
 tests/engine/test_calibration.py scaled to this field). As a calibrator
 would, the views are first divided by a flat field through the same lens
 (the lens's optical vignetting pulls corners radially otherwise: fx came
-out 0.24 % long). OpenCV finds the corners (``findChessboardCorners`` +
-``cornerSubPix``) and calibrates (``calibrateCamera``, k1, k2, p1, p2; k3
-held at 0 as in the pinhole calibration test: the corners reach a
-normalised radius of only ~0.25, where k3 trades off against k2). The
-JSON's ``camera.K`` and ``camera.dist`` are our fit of the lens's chief
-rays (render.camera.lens.fit): calibration must agree with its K within
-0.3 % (fx, fy; the acceptance criterion). Measured: +0.029 % and +0.020 %
-(128 spp, ``cornerSubPix`` half-window 9 px).
+out 0.24 % long). OpenCV finds the corners (``findChessboardCorners``,
+then ``cornerSubPix`` on the view smoothed by a Gaussian of sigma 1.5 px,
+see below) and calibrates (``calibrateCamera``, k1, k2, p1, p2; k3 held at
+0 as in the pinhole calibration test: the corners reach a normalised
+radius of only ~0.25, where k3 trades off against k2). The JSON's
+``camera.K`` and ``camera.dist`` are our fit of the lens's chief rays
+(render.camera.lens.fit): calibration must agree with its K within 0.3 %
+(fx, fy) and leave a residual within 0.05 px of the fit's RMS (1e-5 px),
+the two acceptance criteria.
 
-The residual. The acceptance criterion asks the calibration's RMS residual
-to be within 0.05 px of the fit's RMS (1e-5 px). OpenCV's corner finder is
-not that accurate, so three parts are tested:
-
-* the model: the board's corners projected through the lens's exact
-  chief-ray mapping (``CameraModel.project``) and calibrated by OpenCV
-  leave 0.0005 px: the OpenCV camera describes this lens to far better
-  than 0.05 px (limit: fit RMS + 0.05 px);
-* the images: ``cornerSubPix`` on such renders finds corners 0.07 px RMS
-  from their true projections whatever the samples per pixel (through the
-  lens 0.076 px at 64 spp, 0.068-0.070 px at 1024 spp; through a pinhole
-  with no distortion 0.068 px at 1024 spp: the detector's own error on
-  anti-aliased corners with a 5 px half-window, not Monte Carlo noise; a
-  9 px half-window brings it to ~0.05 px), so the calibration residual is
-  0.054 px; it is held to 0.1 px (the pinhole calibration,
-  tests/engine/test_calibration.py, leaves 0.069 px with a 5 px window);
-* the lens against its stated camera: the same poses rendered through a
-  pinhole that *is* the JSON's K and dist calibrate with the detector's
-  residual alone (0.0505 px: even a camera that is exactly K and dist
-  misses "fit RMS + 0.05 px" by this detector); the lens's (0.0535 px) must
-  be within 0.05 px of it.
+Why the smoothing. At 75 um pixels this lens's blur at f/8 (a few um) is
+far below a pixel, so each edge is a step integrated over one pixel (box
+filter). ``cornerSubPix`` solves for the point where the image gradient is
+orthogonal to the direction towards it; the pixel-sampled gradient of a
+one-pixel ramp depends on where the edge falls within its pixel, which
+biases the solution by a few hundredths of a pixel whatever the samples
+per pixel (an exactly pixel-integrated synthetic corner, numpy only, at
+random angles and sub-pixel positions: 0.043 px RMS, 0.010 px after the
+smoothing) (0.056 px RMS against the true corners with a 9 px window; 0.068
+px at 1024 spp with a 5 px window, through this lens or through a
+distortion-free pinhole). A Gaussian of sigma 1.5 px band-limits the edges
+first, as a real camera's optics and demosaicing do: the same corners are
+then 0.024 px from their true projections through the lens and 0.014 px
+through a pinhole that is exactly the JSON's K and dist (the detector's own
+share, measured by ``test_the_lens_calibrates_as_well_as_its_stated_camera``).
+sigma 1-2 px all give 0.023-0.027 px through the lens; 3 px starts to merge
+neighbouring corners in the 9 px window.
 """
 
 from __future__ import annotations
@@ -57,6 +54,8 @@ WIDTH, HEIGHT = 320, 240
 SPP = 128
 #: cornerSubPix half-window (px): the squares are 20-28 px here, so 9 stays clear of the next corner
 CORNER_WINDOW = 9
+#: Gaussian smoothing before cornerSubPix (px): band-limits the pixel-sharp edges (module docstring)
+CORNER_SIGMA_PX = 1.5
 FOCUS_M = 1.3
 POSES = [
     (-30, 12, 1.40, 0.06, -0.05, 0), (30, -12, 1.25, 0.0, 0.03, 5), (28, 20, 1.25, 0.02, 0.0, -5),
@@ -114,7 +113,8 @@ def _detect(grey, board):
     if not ok:
         return None
     crit = (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, 100, 1e-4)
-    return cv2.cornerSubPix(grey.astype(np.float32), corners, (CORNER_WINDOW, CORNER_WINDOW), (-1, -1), crit).reshape(-1, 2)
+    smooth = cv2.GaussianBlur(grey.astype(np.float32), (0, 0), CORNER_SIGMA_PX)
+    return cv2.cornerSubPix(smooth, corners, (CORNER_WINDOW, CORNER_WINDOW), (-1, -1), crit).reshape(-1, 2)
 
 
 @pytest.fixture(scope="module")
@@ -152,9 +152,8 @@ def _calibrate(board, corners):
 
 def test_the_lens_calibrates_as_well_as_its_stated_camera(views, twin_views):
     # the detector's share of the residual, measured: the same board, poses, size and spp through a
-    # camera that IS the JSON's K and dist (a distorted pinhole); the lens's residual may exceed it
-    # by at most 0.05 px (the acceptance's margin), so the lens's own departures from its stated
-    # camera (pupil aberration, field curvature, blur) stay below that
+    # camera that IS the JSON's K and dist (a distorted pinhole); what the lens leaves beyond it is the
+    # lens's own departure from its stated camera (pupil aberration, field curvature, blur)
     board, found = views
     assert all(c is not None for c in twin_views)
     rms_lens, K_lens = _calibrate(board, [c for _, c in found])
@@ -175,12 +174,19 @@ def test_calibration_finds_the_json_camera(views):
     cam = found[0][0]
     stated = cam.to_json()
     K_json, fit_rms = np.array(stated["K"]), stated["lens"]["fit_rms_px"]
-    print(f"calibration: rms {rms:.4f} px (JSON fit {fit_rms:.2e} px; the detector floor limit 0.1); fx {K[0, 0]:.3f} (JSON {K_json[0, 0]:.3f}), "
+    truth = np.concatenate([c - cam_i.project(board.chessboard_corners()) for cam_i, c in found])
+    print(f"calibration: rms {rms:.4f} px (JSON fit {fit_rms:.2e} px; limit fit + 0.05); fx {K[0, 0]:.3f} (JSON {K_json[0, 0]:.3f}), "
           f"fy {K[1, 1]:.3f} (JSON {K_json[1, 1]:.3f}), cx {K[0, 2]:.3f} ({K_json[0, 2]:.3f}), cy {K[1, 2]:.3f} ({K_json[1, 2]:.3f}); "
-          f"dist {dist.ravel()} (JSON {stated['dist']})")
+          f"dist {dist.ravel()} (JSON {stated['dist']}); detected corners {np.sqrt((truth ** 2).sum(axis=1).mean()):.4f} px RMS from the chief-ray projection")
     assert K[0, 0] == pytest.approx(K_json[0, 0], rel=3e-3)
     assert K[1, 1] == pytest.approx(K_json[1, 1], rel=3e-3)
-    assert rms < 0.1  # the corner detector's floor (module docstring)
+    assert rms < fit_rms + 0.05
+    # negative control for the residual: the same corners described by a camera without distortion
+    # (what a pinhole or thin-lens model of this lens states) leave more than the limit
+    no_dist = cv2.CALIB_FIX_K1 | cv2.CALIB_FIX_K2 | cv2.CALIB_FIX_K3 | cv2.CALIB_ZERO_TANGENT_DIST
+    rms_plain = cv2.calibrateCamera([grid] * len(image_points), image_points, (WIDTH, HEIGHT), None, None, flags=no_dist)[0]
+    print(f"the same corners without distortion: rms {rms_plain:.4f} px")
+    assert rms_plain > fit_rms + 0.05
     # negative control: the paraxial focal length (what a thin-lens model of this lens would state)
     # is farther from what OpenCV finds than the tolerance
     paraxial = cam.lens_system.first_order.efl_mm / cam.lens_system.pixel_pitch_mm

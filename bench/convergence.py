@@ -21,9 +21,9 @@ interleaved).
 Usage
 -----
     .venv/bin/python bench/convergence.py [--size 1000x750] [--spp 16 64 256] [--sampler multijitter]
-                                          [--max-depth 8] [--memory-gb G]
+                                          [--max-depth 8] [--memory-gb G] [--config CONFIG]
 
-Writes bench/results/convergence_<sampler>_<size>_d<max depth>.json.
+Writes bench/results/convergence_[<config>_]<sampler>_<size>_d<max depth>.json.
 """
 
 from __future__ import annotations
@@ -65,16 +65,25 @@ def main() -> int:
     ap.add_argument("--sampler", default="multijitter", help="render.sampler (multijitter, stratified, orthogonal, independent, sobol)")
     ap.add_argument("--max-depth", type=int, default=8)
     ap.add_argument("--memory-gb", type=float, default=4.0)
+    ap.add_argument("--config", help="render this config's scene and camera at --size instead of Mitsuba's Cornell box "
+                                     "(its sensor width, field or focal length stay; its render.max_depth unless --max-depth is given)")
     args = ap.parse_args()
     w, h = (int(x) for x in args.size.split("x"))
-    loaded = load_config({
-        "scene": {"file": str(ROOT / "tests" / "data" / "mitsuba_cornell_box.toml")},
-        "camera": {"width": w, "height": h, "fov_deg": 39.3077, "position": [0.0, 0.0, 3.9], "look_at": [0.0, 0.0, 0.0]},
-        "render": {"spp": max(args.spp), "max_depth": args.max_depth, "memory_gb": args.memory_gb, "sampler": args.sampler},
-    })
+    render = {"spp": max(args.spp), "max_depth": args.max_depth, "memory_gb": args.memory_gb, "sampler": args.sampler}
+    if args.config:
+        if "--max-depth" not in sys.argv:
+            del render["max_depth"]
+        loaded = load_config(args.config, {"camera.width": w, "camera.height": h, **{f"render.{k}": v for k, v in render.items()}})
+        args.max_depth = loaded.cfg.render.max_depth
+    else:
+        loaded = load_config({
+            "scene": {"file": str(ROOT / "tests" / "data" / "mitsuba_cornell_box.toml")},
+            "camera": {"width": w, "height": h, "fov_deg": 39.3077, "position": [0.0, 0.0, 3.9], "look_at": [0.0, 0.0, 0.0]},
+            "render": render,
+        })
     engine = open_engine(loaded)
     tiles = engine.spec.tiles
-    print(f"{w} x {h}, {args.sampler}, max_depth {args.max_depth}, {tiles.count} tile(s) of {tiles.width} x {tiles.height}\n\n"
+    print(f"{args.config or 'Mitsuba Cornell box'}: {w} x {h}, {args.sampler}, max_depth {args.max_depth}, {tiles.count} tile(s) of {tiles.width} x {tiles.height}\n\n"
           "| spp | noise (rms) | top 1 % blocks' share of variance | Msamples/s |\n|---|---|---|---|")
     rows, blocks = [], []
     for k, n in enumerate(args.spp):
@@ -95,7 +104,8 @@ def main() -> int:
               "slope": slope(args.spp, [r["noise"] for r in rows]), "bulk_slope": slope(args.spp, [r["bulk_noise"] for r in rows])}
     print(f"\nslope {result['slope']:.3f} (noise ~ spp^{result['slope']:.2f}); without the top 1 % blocks {result['bulk_slope']:.3f}")
     RESULTS.mkdir(parents=True, exist_ok=True)
-    (RESULTS / f"convergence_{args.sampler}_{w}x{h}_d{args.max_depth}.json").write_text(json.dumps(result, indent=2))
+    name = f"{Path(args.config).stem}_" if args.config else ""
+    (RESULTS / f"convergence_{name}{args.sampler}_{w}x{h}_d{args.max_depth}.json").write_text(json.dumps(result, indent=2))
     return 0
 
 

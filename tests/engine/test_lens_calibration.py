@@ -23,16 +23,18 @@ filter). ``cornerSubPix`` solves for the point where the image gradient is
 orthogonal to the direction towards it; the pixel-sampled gradient of a
 one-pixel ramp depends on where the edge falls within its pixel, which
 biases the solution by a few hundredths of a pixel whatever the samples
-per pixel (an exactly pixel-integrated synthetic corner, numpy only, at
-random angles and sub-pixel positions: 0.043 px RMS, 0.010 px after the
-smoothing) (0.056 px RMS against the true corners with a 9 px window; 0.068
-px at 1024 spp with a 5 px window, through this lens or through a
-distortion-free pinhole). A Gaussian of sigma 1.5 px band-limits the edges
-first, as a real camera's optics and demosaicing do: the same corners are
-then 0.024 px from their true projections through the lens and 0.014 px
-through a pinhole that is exactly the JSON's K and dist (the detector's own
-share, measured by ``test_the_lens_calibrates_as_well_as_its_stated_camera``).
-sigma 1-2 px all give 0.023-0.027 px through the lens; 3 px starts to merge
+per pixel: an exactly pixel-integrated synthetic corner (numpy only, at
+random angles and sub-pixel positions) comes out 0.043 px RMS off, 0.010
+px after the smoothing below; on these renders 0.058 px with a 9 px window
+and 0.068 px at 1024 spp with a 5 px window, through this lens or through
+a distortion-free pinhole. A Gaussian of sigma 1.5 px band-limits the
+edges first, as a real camera's optics and demosaicing do: the same
+corners are then 0.014 px from their true projections through a pinhole
+that is exactly the JSON's K and dist (the detector's own share, measured
+by ``test_the_lens_calibrates_as_well_as_its_stated_camera``) and 0.032 px
+through the lens (what the lens adds, presumably its aberrations at f/8:
+the spot is not symmetric about the chief ray off the axis). Sigma 1-2 px
+all give a residual of 0.031-0.033 px through the lens; 3 px starts to merge
 neighbouring corners in the 9 px window.
 """
 

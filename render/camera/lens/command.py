@@ -49,6 +49,8 @@ def lens_system(path: str, f_number: float | None, focus_distance_m: float, sens
     try:
         return LensSystem.build(prescription, N, focus_distance_m, pitch, width, height)
     except KeyedError as e:
+        if e.key == "camera.lens.prescription":  # the message names the file
+            raise InputError(e.message) from None
         flag = {"camera.lens.f_number": "--f-number", "camera.lens.focus_distance_m": "--focus-distance-m"}.get(e.key, e.key)
         raise InputError(f"{path}: {flag}: {e.message}") from None
 

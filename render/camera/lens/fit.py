@@ -18,11 +18,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ...errors import KeyedError
+
 #: half-diagonal field (degrees) from which the fit uses cv2.fisheye (Kannala-Brandt):
 #: Brown-Conrady's polynomial in tan(theta) cannot follow a mapping towards 90 degrees
 FISHEYE_FIELD_DEG = 60.0
 #: grid of the fit (points across the long side)
 FIT_POINTS_ACROSS = 41
+#: fewest chief rays the fit takes: three residuals per parameter (2 per point, 9 parameters)
+MIN_FIT_POINTS = 14
 
 
 @dataclass(frozen=True)
@@ -62,6 +66,10 @@ def fit_opencv(system) -> OpenCVFit:
     from scipy.optimize import least_squares
 
     points, uv = fit_points(system)
+    if len(points) < MIN_FIT_POINTS:  # too few to fit 9 parameters: the lens forms no image on this sensor
+        raise KeyedError("camera.lens.prescription",
+                         f"{system.prescription.path or system.prescription.name}: the chief rays of only {len(points)} of the "
+                         f"{FIT_POINTS_ACROSS}-across grid of pixels reach the plane in focus: this lens forms no image on this sensor")
     half_field = math.degrees(np.max(np.arctan2(np.hypot(points[:, 0], points[:, 1]), points[:, 2])))
     fisheye = half_field >= FISHEYE_FIELD_DEG
     zero = np.zeros(3)

@@ -54,6 +54,10 @@ PUPIL_BINS = 64
 #: grid of rays per bin: the coarse pass (design wavelength) and the fine one (every wavelength)
 PUPIL_GRID_COARSE = 32
 PUPIL_GRID = 48
+#: the coarse pass zooms in until the beam spans this many of its cells each way (at most PUPIL_ZOOMS times):
+#: a small stop's beam may be thinner than a cell of the first search over the whole rear element
+PUPIL_CELLS_ACROSS = 8
+PUPIL_ZOOMS = 8
 #: sensor radii per bin at which the bounds are traced (its ends and middle)
 PUPIL_RADII_PER_BIN = 3
 #: entries of the chief-ray table over [0, r_max]
@@ -144,13 +148,14 @@ class LensSystem:
                int(width), int(height), cx, cy)
         if prescription.sha256 and key in _CACHE:
             return _CACHE[key]
-        try:
-            stopped = paraxial.stop_for_f_number(prescription, f_number)
-        except ValueError as e:
-            raise KeyedError("camera.lens.f_number", str(e)) from None
+        stopped = paraxial.stop_for_f_number(prescription, f_number)  # KeyedError camera.lens.f_number
         system = cls(stopped, float(f_number), float(focus_distance_m), float(pixel_pitch_mm), int(width), int(height),
                      (width - 1) / 2.0 if cx is None else float(cx), (height - 1) / 2.0 if cy is None else float(cy))
         system.sensor_z_mm  # noqa: B018 - raises for a focus the lens cannot reach
+        x0, x1, y0, y1 = system.pupil_bounds[0]
+        if not (x1 > x0 and y1 > y0):  # e.g. a thickness left out: every ray misses a surface or an aperture
+            raise KeyedError("camera.lens.prescription", f"{prescription.path or prescription.name}: no ray gets through every "
+                             "clear aperture to the centre of the sensor: this lens forms no image")
         if prescription.sha256:
             if len(_CACHE) >= CACHE_SIZE:
                 _CACHE.pop(next(iter(_CACHE)))
@@ -266,21 +271,57 @@ class LensSystem:
         is along the sensor point's radius, ``y`` across it. An empty bin (no
         ray passes) is the zero box.
         """
-        R = 1.5 * self.prescription.surfaces[-1].semi_diameter_mm
         out = np.zeros((PUPIL_BINS, 4))
         edges = np.linspace(0.0, self.r_max_mm, PUPIL_BINS + 1)
         for j in range(PUPIL_BINS):
             radii = np.linspace(edges[j], edges[j + 1], PUPIL_RADII_PER_BIN)
             # coarse, at the design wavelength only: where the beam is; then fine over it at every wavelength
-            box = self._bound((-R, R, -R, R), radii, PUPIL_GRID_COARSE, (D_LINE_NM,))
-            if box is None:
+            coarse = self._beam(radii)
+            if coarse is None:
                 continue
-            cell = max(box[1] - box[0], box[3] - box[2], 1e-9) / PUPIL_GRID_COARSE
-            fine = self._bound((box[0] - cell, box[1] + cell, box[2] - cell, box[3] + cell), radii, PUPIL_GRID, PUPIL_WAVELENGTHS_NM)
+            box, cell = coarse
+            # a convex beam reaches at most one coarse cell beyond the coarse rays that pass
+            fine = self._bound((box[0] - cell[0], box[1] + cell[0], box[2] - cell[1], box[3] + cell[1]), radii, PUPIL_GRID, PUPIL_WAVELENGTHS_NM)
             fine = box if fine is None else fine
             pad = max(fine[1] - fine[0], fine[3] - fine[2]) / PUPIL_GRID
             out[j] = (fine[0] - pad, fine[1] + pad, fine[2] - pad, fine[3] + pad)
         return out
+
+    def _beam(self, radii):
+        """The coarse pass of :attr:`pupil_bounds`: ``(box, (cell_x, cell_y))`` of the d-line beam from sensor radii ``radii``, or ``None``.
+
+        A grid over the whole rear element first; while the beam spans fewer
+        than :data:`PUPIL_CELLS_ACROSS` cells, the grid zooms onto it (the
+        box found, one cell wider each way). A beam thinner than the first
+        grid's cells (a small stop) is looked for around the chief ray, over
+        four times the paraxial cone from the sensor point to the exit pupil.
+        """
+        R = 1.5 * self.prescription.surfaces[-1].semi_diameter_mm
+        search = (-R, R, -R, R)
+        box = self._bound(search, radii, PUPIL_GRID_COARSE, (D_LINE_NM,))
+        if box is None:
+            search = self._cone_around_chief_ray(radii)
+            box = None if search is None else self._bound(search, radii, PUPIL_GRID_COARSE, (D_LINE_NM,))
+        for _ in range(PUPIL_ZOOMS + 1):
+            if box is None:
+                return None
+            cell = ((search[1] - search[0]) / PUPIL_GRID_COARSE, (search[3] - search[2]) / PUPIL_GRID_COARSE)
+            if min((box[1] - box[0]) / cell[0], (box[3] - box[2]) / cell[1]) >= PUPIL_CELLS_ACROSS:
+                break
+            search = (box[0] - cell[0], box[1] + cell[0], box[2] - cell[1], box[3] + cell[1])
+            box = self._bound(search, radii, PUPIL_GRID_COARSE, (D_LINE_NM,)) or box
+        return box, cell
+
+    def _cone_around_chief_ray(self, radii):
+        """Rear-plane box around the chief ray of the middle radius, four paraxial beam widths wide; ``None`` if it misses."""
+        r = float(radii[len(radii) // 2])
+        aim = float(self.chief_aim_at(D_LINE_NM, [r])[0])
+        xp = self.first_order.exit_pupil
+        lever = abs(self.sensor_z_mm - float(xp.position_mm))
+        if not (math.isfinite(aim) and math.isfinite(lever) and lever > 0.0):
+            return None
+        width = xp.diameter_mm * self.rear_distance_mm / lever + abs(radii[-1] - radii[0])
+        return (aim - 2.0 * width, aim + 2.0 * width, -2.0 * width, 2.0 * width)
 
     def pupil_box(self, radius_mm: float) -> tuple[float, float, float, float]:
         """``(x0, x1, y0, y1)`` of the exit-pupil bin holding sensor radius ``radius_mm`` (:attr:`pupil_bounds`)."""
@@ -380,7 +421,8 @@ class LensSystem:
         for _ in range(30):
             f0 = self._height_at_stop(r, aim, stop, indices)
             f1 = self._height_at_stop(r, aim + h, stop, indices)
-            step = np.where(np.abs(f1 - f0) > 0, f0 * h / (f1 - f0), 0.0)
+            with np.errstate(divide="ignore", invalid="ignore"):  # rays that miss (NaN) or a flat secant take no step
+                step = np.where(np.abs(f1 - f0) > 0, f0 * h / (f1 - f0), 0.0)
             aim = aim - np.nan_to_num(step)
             if np.nanmax(np.abs(f0)) < 1e-10:
                 break

@@ -34,7 +34,7 @@ def look_at(position: ArrayLike, target: ArrayLike, up: ArrayLike = (0.0, 1.0, 0
     z = np.asarray(target, float) - c
     nz = np.linalg.norm(z)
     if nz < 1e-9:
-        raise KeyedError(f"{key}.look_at", "must differ from camera.position")
+        raise KeyedError(f"{key}.look_at", f"must differ from {key}.position")
     z /= nz
     up = np.asarray(up, float)
     if np.linalg.norm(up) < 1e-12:

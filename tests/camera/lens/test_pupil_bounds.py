@@ -10,7 +10,9 @@ illumination. Two checks, for the shipped lenses from f/8 to f/64:
   across the field; every ray that gets through every clear aperture must
   lie inside its bin's box. The grid's cells (0.05-0.1 mm) are finer than
   the f/64 beam (0.3-0.5 mm across on the rear plane), so it finds rays in
-  every bin that has any, which is also checked;
+  every bin that has any, which is also checked; and the same at 360,
+  587.56 and 830 nm (the boxes are the union over the spectral range) for
+  the double Gauss at f/2 focused at 0.5 m and the ISETCam lens at f/8;
 * against rayoptics: the relative illumination the boxes give (the on-axis
   and off-axis projected solid angle, :func:`analysis.projected_solid_angle`)
   at f/16 matches rayoptics' count of the collimated beam through every
@@ -32,7 +34,7 @@ import pytest
 
 from render.camera.lens import analysis
 from render.camera.lens.read import read_prescription
-from render.camera.lens.system import D_LINE_NM, PUPIL_BINS, LensSystem
+from render.camera.lens.system import D_LINE_NM, PUPIL_BINS, PUPIL_WAVELENGTHS_NM, LensSystem
 from tests.camera.lens import rayoptics_ref
 from tests.helpers import ROOT
 
@@ -70,3 +72,20 @@ def test_relative_illumination_at_f16_matches_rayoptics(field_deg):
     ref = rayoptics_ref.relative_illumination(str(lens), 16.0, field_deg)["relative_illumination"]
     print(f"f/16, {field_deg} deg: traced through the pupil boxes {ours:.4f}, rayoptics {ref:.4f}")
     assert abs(ours / ref - 1.0) < 0.02
+
+
+@pytest.mark.parametrize("name, f_number, focus_m", [("double_gauss_50mm.zmx", 2.0, 0.5), ("dgauss_22deg_50mm.json", 8.0, math.inf)])
+def test_the_boxes_hold_the_beam_at_every_wavelength(name, f_number, focus_m):
+    # the spectral renderer's range: the boxes are the union over 360, 587.56 and 830 nm; close focus too
+    system = LensSystem.build(read_prescription(ROOT / "lenses" / name), f_number, focus_m, 0.024, 1000, 750)
+    R = 1.5 * system.prescription.surfaces[-1].semi_diameter_mm
+    g = -R + 2 * R * (np.arange(GRID) + 0.5) / GRID
+    X, Y = np.meshgrid(g, g, indexing="ij")
+    for j in [0, PUPIL_BINS // 3, 2 * PUPIL_BINS // 3, PUPIL_BINS - 1]:
+        r = (j + 0.5) / PUPIL_BINS * system.r_max_mm
+        x0, x1, y0, y1 = system.pupil_box(r)
+        for wavelength in PUPIL_WAVELENGTHS_NM:
+            _, _, ok, _ = system.trace_from_sensor(np.full_like(X, r), 0.0, X, Y, wavelength)
+            inside = (X[ok] >= x0) & (X[ok] <= x1) & (Y[ok] >= y0) & (Y[ok] <= y1)
+            assert inside.all(), f"{name} bin {j} at {wavelength} nm: {np.count_nonzero(~inside)} rays outside the box"
+            assert j == PUPIL_BINS - 1 or ok.any()

@@ -26,6 +26,7 @@ and requires the valid-config property to fail for each.
 
 from __future__ import annotations
 
+import contextlib
 import datetime as dt
 import json
 import math
@@ -529,9 +530,9 @@ def test_the_drawn_configs_alone_reach_the_common_regions(folder, monkeypatch, n
 # ---------------------------------------------------------------- the property on any input
 
 
-@pytest.fixture(scope="module")
-def folder():
-    """A folder with the fuzzed config's scene and mesh (one per module: hypothesis reuses it)."""
+@contextlib.contextmanager
+def scene_folder():
+    """A temporary folder holding :data:`SCENE` as ``scene.toml`` and its mesh, for fuzzed configs to name."""
     with tempfile.TemporaryDirectory() as d:
         d = Path(d)
         (d / "scene.toml").write_text(SCENE)
@@ -539,20 +540,38 @@ def folder():
         yield d
 
 
+@pytest.fixture(scope="module")
+def folder():
+    """A folder with the fuzzed config's scene and mesh (one per module: hypothesis reuses it)."""
+    with scene_folder() as d:
+        yield d
+
+
+def load_or_refusal(path: Path, files=(), warning: type[Warning] = Warning):
+    """``load_config(path)``, or ``None`` once its refusal is checked: every line ``<path or one of files>: ...``.
+
+    Warnings of class ``warning`` are errors: a warning would be an extra,
+    unformatted stderr line.
+    """
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("error", category=warning)
+            return load_config(path)
+    except InputError as e:
+        assert e.lines
+        prefixes = (f"{path}: ", *(f"{f}: " for f in files))
+        for line in e.lines:
+            assert line.startswith(prefixes), line
+            assert "\n" not in line and len(line) > len(f"{path}: "), line
+        return None
+
+
 def check_file(folder: Path, data: bytes, scene: str = "scene.toml"):
     """Load ``data`` as a config: a usable camera or an InputError of ``file: ...`` lines."""
     path = folder / "config.toml"
     path.write_bytes(data)
-    try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("error")  # a warning would be an extra, unformatted stderr line
-            loaded = load_config(path)
-    except InputError as e:
-        assert e.lines
-        prefixes = (f"{path}: ", f"{(folder / scene).resolve()}: ")
-        for line in e.lines:
-            assert line.startswith(prefixes), line
-            assert "\n" not in line and len(line) > len(f"{path}: "), line
+    loaded = load_or_refusal(path, [(folder / scene).resolve()])
+    if loaded is None:
         return
     cam = loaded.camera
     assert np.all(np.isfinite(cam.K)) and cam.fx > 0 and cam.fy > 0

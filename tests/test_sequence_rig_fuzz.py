@@ -16,8 +16,6 @@ config or its scene file. Derandomized.
 from __future__ import annotations
 
 import json
-import tempfile
-import warnings
 from pathlib import Path
 
 import numpy as np
@@ -25,9 +23,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from render.api import load_config
-from render.errors import InputError
-from tests.test_config_fuzz import SCENE, plausible, toml_document, values
+from tests.test_config_fuzz import load_or_refusal, plausible, scene_folder, toml_document, values
 
 FUZZ = settings(max_examples=100, deadline=None, derandomize=True, database=None,
                 suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
@@ -95,10 +91,7 @@ IN_RANGE = {
 
 @pytest.fixture(scope="module")
 def folder():
-    with tempfile.TemporaryDirectory() as d:
-        d = Path(d)
-        (d / "scene.toml").write_text(SCENE)
-        (d / "triangle.obj").write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")
+    with scene_folder() as d:
         yield d
 
 
@@ -144,16 +137,8 @@ def mutated(draw):
 def check(folder: Path, doc: dict):
     path = folder / "config.toml"
     path.write_text(toml_document(doc))
-    try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("error", category=RuntimeWarning)
-            loaded = load_config(path)
-    except InputError as e:
-        assert e.lines
-        prefixes = (f"{path}: ", f"{(folder / 'scene.toml').resolve()}: ")
-        for line in e.lines:
-            assert line.startswith(prefixes), line
-            assert "\n" not in line and len(line) > len(f"{path}: "), line
+    loaded = load_or_refusal(path, [(folder / "scene.toml").resolve()], warning=RuntimeWarning)
+    if loaded is None:
         return None
     cams = [c.loaded.camera for c in loaded.rig] if loaded.rig is not None else [loaded.camera]
     for cam in cams:

@@ -176,6 +176,26 @@ def fingerprint(raw: dict, scene_file: Path) -> str:
     return hashlib.sha256(text.encode("utf-8")).hexdigest()
 
 
+def validate_with_table(path: Path, raw: dict, model: type, table: str) -> tuple:
+    """``raw`` as a :class:`~render.config.Config` and ``raw[table]`` as ``model``, checked together.
+
+    Returns ``(config, table)``; raises one :class:`ConfigError` with the
+    problems of both (a problem the two report alike, once).
+    """
+    lines, cfg, sub = [], None, None
+    try:
+        cfg = Config.model_validate(raw)
+    except ValidationError as e:
+        lines = validation_lines(path, e)
+    try:
+        sub = model.model_validate(raw[table])
+    except ValidationError as e:
+        lines += [line for line in validation_lines(path, e, prefix=table) if line not in lines]
+    if lines:
+        raise ConfigError(lines)
+    return cfg, sub
+
+
 def plan_dataset(path: str | Path) -> DatasetPlan:
     """Read and validate a dataset config and every one of its frames.
 
@@ -189,17 +209,8 @@ def plan_dataset(path: str | Path) -> DatasetPlan:
     raw = read_toml(path)
     if "dataset" not in raw:
         raise ConfigError(f"{path}: dataset: required by 'render dataset' (a [dataset] table with frames, vary or sweep)")
+    cfg, ds = validate_with_table(path, raw, DatasetCfg, "dataset")
     lines = []
-    try:
-        cfg = Config.model_validate(raw)
-    except ValidationError as e:
-        lines, cfg = validation_lines(path, e), None
-    try:
-        ds = DatasetCfg.model_validate(raw["dataset"])
-    except ValidationError as e:
-        lines += [line for line in validation_lines(path, e, prefix="dataset") if line not in lines]
-    if lines:
-        raise ConfigError(lines)
     for table in ("vary", "sweep"):
         for key in getattr(ds, table):
             why = _fixed_reason(key)

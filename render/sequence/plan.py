@@ -31,16 +31,15 @@ from pathlib import Path
 from typing import Optional
 
 import numpy as np
-from pydantic import ValidationError
 
-from ..config import Config, LoadedConfig, validate_frame
-from ..dataset.plan import DatasetPlan, fingerprint
+from ..config import LoadedConfig, validate_frame
+from ..dataset.plan import DatasetPlan, fingerprint, validate_with_table
 from ..dataset.spec import DatasetCfg
 from ..engine.kernel import KernelSpec, needs_time
 from ..engine.slices import frame_duration_s
 from ..errors import ConfigError, KeyedError
 from ..scene.assets import scene_problems
-from ..validation import key_part, read_toml, set_dotted, validation_lines
+from ..validation import key_part, read_toml, set_dotted
 from .config import SequenceCfg, check_object_turns, object_rotations
 from .trajectory import Pose, Trajectory, euler_xyz_deg, rotate_about_world
 
@@ -284,17 +283,7 @@ def plan_sequence(path: str | Path, raw: Optional[dict] = None, overrides: Optio
             raise ConfigError(f"{path}: {e.key}: {e.message}")
     if not isinstance(raw.get("sequence"), dict):
         raise ConfigError(f"{path}: sequence: required by 'render sequence' (a [sequence] table with fps and frames or duration_s)")
-    lines = []
-    try:
-        Config.model_validate(raw)
-    except ValidationError as e:
-        lines = validation_lines(path, e)
-    try:
-        seq = SequenceCfg.model_validate(raw["sequence"])
-    except ValidationError as e:
-        lines += [line for line in validation_lines(path, e, prefix="sequence") if line not in lines]
-    if lines:
-        raise ConfigError(lines)
+    _, seq = validate_with_table(path, raw, SequenceCfg, "sequence")
 
     base = copy.deepcopy(raw)
     camera_track = _camera_track(seq)

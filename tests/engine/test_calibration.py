@@ -145,12 +145,16 @@ def test_corners_are_where_opencv_projects_the_board(views):
     assert max(offsets) < CORNER_MEAN_PX
 
 
+def board_grid(board) -> np.ndarray:
+    """A chessboard's inner corners in its own frame (N, 3) float64: a row-major grid of ``square_m``, z = 0 (DESIGN of the target)."""
+    cols, rows = board.inner_corners
+    i, j = np.meshgrid(np.arange(cols), np.arange(rows))
+    return np.stack([i.ravel() * board.square_m, j.ravel() * board.square_m, np.zeros(i.size)], axis=1)
+
+
 def test_calibration_recovers_the_camera(views):
     board, found = views
-    cols, rows = board.inner_corners
-    # the board's own frame: row-major grid of square_m, z = 0 (DESIGN of the target)
-    i, j = np.meshgrid(np.arange(cols), np.arange(rows))
-    grid = np.stack([i.ravel() * board.square_m, j.ravel() * board.square_m, np.zeros(i.size)], axis=1).astype(np.float32)
+    grid = board_grid(board).astype(np.float32)
     image_points = [c.reshape(-1, 1, 2).astype(np.float32) for _, c in found if c is not None]
     assert len(image_points) >= 10
     # k3 is held at its true value 0: the corners reach a normalised radius of

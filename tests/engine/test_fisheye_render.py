@@ -57,6 +57,7 @@ import pytest
 from render.config import validate_frame
 from render.seeds import FrameSeeds
 from tests.camera.test_fisheye import kannala_brandt  # the formula by hand, for rim points beyond 90 degrees
+from tests.engine.test_calibration import board_grid
 from tests.helpers import ROOT, engine
 
 # ------------------------------------------------------------------ point sources
@@ -388,9 +389,7 @@ def fit_covariance(obj, img, K, D, rvecs, tvecs):
 
 def test_cv2_fisheye_calibrate_recovers_the_lens(calibration_views):
     board, views = calibration_views
-    cols, rows = board.inner_corners
-    i, j = np.meshgrid(np.arange(cols), np.arange(rows))
-    grid = np.stack([i.ravel() * board.square_m, j.ravel() * board.square_m, np.zeros(i.size)], axis=1).reshape(-1, 1, 3)
+    grid = board_grid(board).reshape(-1, 1, 3)
     obj = [grid.astype(np.float64)] * len(views)
     img = [c.reshape(-1, 1, 2).astype(np.float64) for _, c in views]
     assert len(img) == 10

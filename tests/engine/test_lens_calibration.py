@@ -49,7 +49,7 @@ import pytest
 
 from render.config import validate_frame
 from render.seeds import FrameSeeds
-from tests.engine.test_calibration import camera_keys
+from tests.engine.test_calibration import board_grid, camera_keys
 from tests.helpers import ROOT, engine
 
 WIDTH, HEIGHT = 320, 240
@@ -144,12 +144,11 @@ def twin_views(views, tmp_path_factory):
     return out
 
 
-def _calibrate(board, corners):
-    cols, rows = board.inner_corners
-    i, j = np.meshgrid(np.arange(cols), np.arange(rows))
-    grid = np.stack([i.ravel() * board.square_m, j.ravel() * board.square_m, np.zeros(i.size)], axis=1).astype(np.float32)
+def _calibrate(board, corners, flags=cv2.CALIB_FIX_K3):
+    """``cv2.calibrateCamera`` of the board's corners ``corners`` (list of (54, 2)) in every view: (rms, K, dist, rvecs, tvecs)."""
+    grid = board_grid(board).astype(np.float32)
     pts = [c.reshape(-1, 1, 2).astype(np.float32) for c in corners]
-    return cv2.calibrateCamera([grid] * len(pts), pts, (WIDTH, HEIGHT), None, None, flags=cv2.CALIB_FIX_K3)[:2]
+    return cv2.calibrateCamera([grid] * len(pts), pts, (WIDTH, HEIGHT), None, None, flags=flags)
 
 
 def test_the_lens_calibrates_as_well_as_its_stated_camera(views, twin_views):
@@ -158,8 +157,8 @@ def test_the_lens_calibrates_as_well_as_its_stated_camera(views, twin_views):
     # lens's own departure from its stated camera (pupil aberration, field curvature, blur)
     board, found = views
     assert all(c is not None for c in twin_views)
-    rms_lens, K_lens = _calibrate(board, [c for _, c in found])
-    rms_twin, K_twin = _calibrate(board, twin_views)
+    rms_lens, K_lens = _calibrate(board, [c for _, c in found])[:2]
+    rms_twin, K_twin = _calibrate(board, twin_views)[:2]
     print(f"calibration residual: through the lens {rms_lens:.4f} px (fx {K_lens[0, 0]:.3f}), "
           f"through its stated OpenCV camera {rms_twin:.4f} px (fx {K_twin[0, 0]:.3f}; stated {found[0][0].K[0, 0]:.3f})")
     assert rms_lens < rms_twin + 0.05
@@ -167,12 +166,9 @@ def test_the_lens_calibrates_as_well_as_its_stated_camera(views, twin_views):
 
 def test_calibration_finds_the_json_camera(views):
     board, found = views
-    cols, rows = board.inner_corners
-    i, j = np.meshgrid(np.arange(cols), np.arange(rows))
-    grid = np.stack([i.ravel() * board.square_m, j.ravel() * board.square_m, np.zeros(i.size)], axis=1).astype(np.float32)
-    image_points = [c.reshape(-1, 1, 2).astype(np.float32) for _, c in found if c is not None]
-    assert len(image_points) == len(POSES), "OpenCV found the board in every view"
-    rms, K, dist, _, _ = cv2.calibrateCamera([grid] * len(image_points), image_points, (WIDTH, HEIGHT), None, None, flags=cv2.CALIB_FIX_K3)
+    corners = [c for _, c in found if c is not None]
+    assert len(corners) == len(POSES), "OpenCV found the board in every view"
+    rms, K, dist, _, _ = _calibrate(board, corners)
     cam = found[0][0]
     stated = cam.to_json()
     K_json, fit_rms = np.array(stated["K"]), stated["lens"]["fit_rms_px"]
@@ -186,7 +182,7 @@ def test_calibration_finds_the_json_camera(views):
     # negative control for the residual: the same corners described by a camera without distortion
     # (what a pinhole or thin-lens model of this lens states) leave more than the limit
     no_dist = cv2.CALIB_FIX_K1 | cv2.CALIB_FIX_K2 | cv2.CALIB_FIX_K3 | cv2.CALIB_ZERO_TANGENT_DIST
-    rms_plain = cv2.calibrateCamera([grid] * len(image_points), image_points, (WIDTH, HEIGHT), None, None, flags=no_dist)[0]
+    rms_plain = _calibrate(board, corners, flags=no_dist)[0]
     print(f"the same corners without distortion: rms {rms_plain:.4f} px")
     assert rms_plain > fit_rms + 0.05
     # negative control: the paraxial focal length (what a thin-lens model of this lens would state)
@@ -199,11 +195,7 @@ def test_calibration_finds_the_json_camera(views):
 def test_exact_corners_calibrate_to_the_fit(views, tmp_path):
     # the model part of the residual: the corners through the lens's own chief rays (no detector)
     board, found = views
-    cols, rows = board.inner_corners
-    i, j = np.meshgrid(np.arange(cols), np.arange(rows))
-    grid = np.stack([i.ravel() * board.square_m, j.ravel() * board.square_m, np.zeros(i.size)], axis=1).astype(np.float32)
-    points = [cam.project(board.chessboard_corners()).reshape(-1, 1, 2).astype(np.float32) for cam, _ in found]
-    rms, K, _, _, _ = cv2.calibrateCamera([grid] * len(points), points, (WIDTH, HEIGHT), None, None, flags=cv2.CALIB_FIX_K3)
+    rms, K, _, _, _ = _calibrate(board, [cam.project(board.chessboard_corners()) for cam, _ in found])
     stated = found[0][0].to_json()
     print(f"exact corners: calibration rms {rms:.5f} px, fx {K[0, 0]:.3f} (JSON {stated['K'][0][0]:.3f})")
     assert rms < stated["lens"]["fit_rms_px"] + 0.05

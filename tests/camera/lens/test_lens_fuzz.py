@@ -24,8 +24,6 @@ import hashlib
 import json
 import math
 import re
-import tempfile
-import warnings
 from pathlib import Path
 
 import numpy as np
@@ -33,24 +31,11 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from render.api import load_config
-from render.errors import InputError
 from tests.helpers import ROOT
-from tests.test_config_fuzz import plausible, toml_document, values
+from tests.test_config_fuzz import load_or_refusal, plausible, scene_folder, toml_document, values
 
 FUZZ = settings(max_examples=30, deadline=None, derandomize=True, database=None,
                 suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large, HealthCheck.function_scoped_fixture])
-
-SCENE = """
-[[objects]]
-name = "ball"
-shape = "sphere"
-radius = 0.5
-
-[[lights]]
-type = "constant"
-radiance = [1.0, 1.0, 1.0]
-"""
 
 #: the shipped prescriptions, one per reader (Zemax, pbrt, ISETCam JSON), copied into the fuzz folder
 PRESCRIPTIONS = ["double_gauss_50mm.zmx", "wide_22mm.dat", "fisheye_10mm.dat", "dgauss_22deg_50mm.json"]
@@ -83,9 +68,7 @@ OTHER_KEYS = ["camera.lens.focal_length_mm", "camera.fx", "camera.distortion.k1"
 
 @pytest.fixture(scope="module")
 def folder():
-    with tempfile.TemporaryDirectory() as d:
-        d = Path(d)
-        (d / "scene.toml").write_text(SCENE)
+    with scene_folder() as d:
         for name in PRESCRIPTIONS:
             (d / name).write_bytes((ROOT / "lenses" / name).read_bytes())
         yield d
@@ -95,16 +78,9 @@ def check(folder: Path, config: dict, prescription: str):
     """Load ``config``: a usable lens camera, or an InputError of ``<config or prescription>: ...`` lines."""
     path = folder / "config.toml"
     path.write_text(toml_document(config))
-    try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("error", category=RuntimeWarning)  # numpy overflow or invalid: an unguarded number
-            loaded = load_config(path)
-    except InputError as e:
-        assert e.lines
-        prefixes = (f"{path}: ", f"{(folder / prescription).resolve()}: ", f"{folder / prescription}: ")
-        for line in e.lines:
-            assert line.startswith(prefixes), line
-            assert "\n" not in line and len(line) > len(f"{path}: "), line
+    # numpy overflow or invalid (RuntimeWarning): an unguarded number
+    loaded = load_or_refusal(path, [(folder / prescription).resolve(), folder / prescription], warning=RuntimeWarning)
+    if loaded is None:
         return None
     cam = loaded.camera
     assert np.all(np.isfinite(cam.K)) and cam.fx > 0 and cam.fy > 0

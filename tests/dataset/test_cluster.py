@@ -16,6 +16,7 @@ must be the same bytes.
 
 from __future__ import annotations
 
+import os
 import re
 import shutil
 import socket
@@ -165,10 +166,15 @@ def test_slurm_recipe_with_dask_jobqueue(config, reference, tmp_path):
     # first, and a worker interrupted in a frame removes its directory while it exits, so give
     # the processes time to finish exiting instead of looking the moment close() returns
     deadline = time.monotonic() + 30.0
-    while (tmp_path / "scratch").exists() and list((tmp_path / "scratch").rglob("render-frame-*")) and time.monotonic() < deadline:
+    while _frame_dirs(tmp_path / "scratch") and time.monotonic() < deadline:
         time.sleep(0.2)
-    if (tmp_path / "scratch").exists():
-        assert not list((tmp_path / "scratch").rglob("render-frame-*"))
+    assert not _frame_dirs(tmp_path / "scratch")
+
+
+def _frame_dirs(scratch: Path) -> list[str]:
+    """Our per-frame folders under ``scratch``. os.walk skips what vanishes under it: the exiting
+    Dask workers remove their own folders meanwhile (Path.rglob raised FileNotFoundError then)."""
+    return [name for _, dirs, _ in os.walk(scratch) for name in dirs if name.startswith("render-frame-")]
 
 
 def test_dask_jobqueue_is_in_the_dask_extra():

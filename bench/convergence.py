@@ -18,12 +18,19 @@ indirect light dominates. Samples per second are the two renders of a row
 within one run of similar load, or with ``bench/convergence.py`` runs
 interleaved).
 
+With ``--reference SPP`` the script also measures what the noise issue
+names: the RMSE of each render against one high-spp reference (rendered
+once, with ``--reference-sampler``, its own seed), and that RMSE's slope.
+The reference's own noise adds to every RMSE in quadrature and so flattens
+that slope a little; the two-render noise has no such floor.
+
 Usage
 -----
-    .venv/bin/python bench/convergence.py [--size 1000x750] [--spp 16 64 256] [--sampler multijitter]
+    .venv/bin/python bench/convergence.py [--size 1000x750] [--spp 16 64 256] [--sampler multijitter [sobol ...]]
                                           [--max-depth 8] [--memory-gb G] [--config CONFIG]
+                                          [--reference SPP] [--reference-sampler sobol]
 
-Writes bench/results/convergence_[<config>_]<sampler>_<size>_d<max depth>.json.
+Writes bench/results/convergence_[<config>_]<sampler>_<size>_d<max depth>.json per sampler.
 """
 
 from __future__ import annotations
@@ -54,24 +61,17 @@ def slope(spp, noise) -> float:
     return float(np.polyfit(np.log(spp), np.log(noise), 1)[0])
 
 
-def main() -> int:
+def open_at(args, sampler: str, spp: int):
+    """The engine of the measured scene at ``--size`` with ``sampler``, for up to ``spp`` (a config dict or ``--config``)."""
     from render.api import load_config
     from render.frame import open_engine
-    from render.seeds import FrameSeeds
 
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--size", default="1000x750")
-    ap.add_argument("--spp", type=int, nargs="+", default=[16, 64, 256])
-    ap.add_argument("--sampler", default="multijitter", help="render.sampler (multijitter, stratified, orthogonal, independent, sobol)")
-    ap.add_argument("--max-depth", type=int, default=8)
-    ap.add_argument("--memory-gb", type=float, default=4.0)
-    ap.add_argument("--config", help="render this config's scene and camera at --size instead of Mitsuba's Cornell box "
-                                     "(its sensor width, field or focal length stay; its render.max_depth unless --max-depth is given)")
-    args = ap.parse_args()
-    w, h = (int(x) for x in args.size.split("x"))
-    render = {"spp": max(args.spp), "max_depth": args.max_depth, "memory_gb": args.memory_gb, "sampler": args.sampler}
+    w, h = args.width, args.height
+    # render.spp sets the tiles (a launch stays below 2^31 samples): the measured renders keep theirs
+    render = {"spp": spp, "max_depth": args.max_depth, "memory_gb": args.memory_gb,
+              "sampler": sampler}
     if args.config:
-        if "--max-depth" not in sys.argv:
+        if not args.max_depth_given:
             del render["max_depth"]
         loaded = load_config(args.config, {"camera.width": w, "camera.height": h, **{f"render.{k}": v for k, v in render.items()}})
         args.max_depth = loaded.cfg.render.max_depth
@@ -81,10 +81,20 @@ def main() -> int:
             "camera": {"width": w, "height": h, "fov_deg": 39.3077, "position": [0.0, 0.0, 3.9], "look_at": [0.0, 0.0, 0.0]},
             "render": render,
         })
-    engine = open_engine(loaded)
+    return open_engine(loaded)
+
+
+def measure(args, sampler: str, reference: np.ndarray | None) -> dict:
+    """Two independent renders per spp: noise, block shares and, given a reference, the RMSE against it."""
+    from render.seeds import FrameSeeds
+
+    w, h = args.width, args.height
+    engine = open_at(args, sampler, max(args.spp))
     tiles = engine.spec.tiles
-    print(f"{args.config or 'Mitsuba Cornell box'}: {w} x {h}, {args.sampler}, max_depth {args.max_depth}, {tiles.count} tile(s) of {tiles.width} x {tiles.height}\n\n"
-          "| spp | noise (rms) | top 1 % blocks' share of variance | Msamples/s |\n|---|---|---|---|")
+    print(f"\n{args.config or 'Mitsuba Cornell box'}: {w} x {h}, {sampler}, max_depth {args.max_depth}, "
+          f"{tiles.count} tile(s) of {tiles.width} x {tiles.height}\n\n"
+          "| spp | noise (rms) | RMSE against the reference | top 1 % blocks' share of variance | Msamples/s |\n"
+          "|---|---|---|---|---|")
     rows, blocks = [], []
     for k, n in enumerate(args.spp):
         counts = engine.pass_counts(n)
@@ -93,19 +103,57 @@ def main() -> int:
         seconds = time.perf_counter() - t0
         blocks.append(block_variance(a, b))
         noise = float(np.sqrt(np.mean((a.astype(np.float64) - b) ** 2) / 2.0))
-        rows.append({"spp": n, "spp_taken": sum(counts), "noise": noise, "seconds": seconds, "msamples_per_s": 2 * w * h * sum(counts) / seconds / 1e6})
+        rows.append({"spp": n, "spp_taken": sum(counts), "noise": noise, "seconds": seconds,
+                     "msamples_per_s": 2 * w * h * sum(counts) / seconds / 1e6})
+        if reference is not None:  # both renders against the reference: twice the pixels, the same expectation
+            rows[-1]["rmse_vs_reference"] = float(np.sqrt((np.mean((a.astype(np.float64) - reference) ** 2)
+                                                           + np.mean((b.astype(np.float64) - reference) ** 2)) / 2.0))
     top = np.argsort(blocks[-1].ravel())[::-1][:max(1, int(TOP * blocks[-1].size))]
     bulk = np.setdiff1d(np.arange(blocks[-1].size), top)
     for row, bv in zip(rows, blocks):
         row["top_share"] = float(bv.ravel()[top].sum() / bv.sum())
         row["bulk_noise"] = float(np.sqrt(bv.ravel()[bulk].mean()))
-        print(f"| {row['spp']} | {row['noise']:.6f} | {row['top_share']:.2f} | {row['msamples_per_s']:.2f} |")
-    result = {"size": [w, h], "sampler": args.sampler, "max_depth": args.max_depth, "tiles": tiles.count, "rows": rows,
+        rmse = f"{row['rmse_vs_reference']:.6f}" if reference is not None else "-"
+        print(f"| {row['spp']} | {row['noise']:.6f} | {rmse} | {row['top_share']:.2f} | {row['msamples_per_s']:.2f} |")
+    result = {"size": [w, h], "sampler": sampler, "max_depth": args.max_depth, "tiles": tiles.count, "rows": rows,
               "slope": slope(args.spp, [r["noise"] for r in rows]), "bulk_slope": slope(args.spp, [r["bulk_noise"] for r in rows])}
     print(f"\nslope {result['slope']:.3f} (noise ~ spp^{result['slope']:.2f}); without the top 1 % blocks {result['bulk_slope']:.3f}")
+    if reference is not None:
+        result["reference"] = {"spp": args.reference, "sampler": args.reference_sampler}
+        result["reference_slope"] = slope(args.spp, [r["rmse_vs_reference"] for r in rows])
+        print(f"RMSE against the {args.reference}-spp {args.reference_sampler} reference: slope {result['reference_slope']:.3f}")
+    return result
+
+
+def main() -> int:
+    from render.seeds import FrameSeeds
+
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--size", default="1000x750")
+    ap.add_argument("--spp", type=int, nargs="+", default=[16, 64, 256])
+    ap.add_argument("--sampler", nargs="+", default=["multijitter"],
+                    help="render.sampler, one row set each (multijitter, stratified, orthogonal, independent, sobol)")
+    ap.add_argument("--max-depth", type=int, default=8)
+    ap.add_argument("--memory-gb", type=float, default=4.0)
+    ap.add_argument("--config", help="render this config's scene and camera at --size instead of Mitsuba's Cornell box "
+                                     "(its sensor width, field or focal length stay; its render.max_depth unless --max-depth is given)")
+    ap.add_argument("--reference", type=int, metavar="SPP", help="also the RMSE against one reference render at SPP spp")
+    ap.add_argument("--reference-sampler", default="sobol", help="the reference's render.sampler (default sobol)")
+    args = ap.parse_args()
+    args.width, args.height = (int(x) for x in args.size.split("x"))
+    args.max_depth_given = "--max-depth" in sys.argv
+    reference = None
+    if args.reference:
+        t0 = time.perf_counter()
+        engine = open_at(args, args.reference_sampler, args.reference)
+        reference = engine.radiance(engine.pass_counts(args.reference), [FrameSeeds(7, 1000).frame_seed]).astype(np.float64)
+        print(f"reference: {args.reference} spp, {args.reference_sampler}, {time.perf_counter() - t0:.0f} s")
+        del engine
     RESULTS.mkdir(parents=True, exist_ok=True)
     name = f"{Path(args.config).stem}_" if args.config else ""
-    (RESULTS / f"convergence_{name}{args.sampler}_{w}x{h}_d{args.max_depth}.json").write_text(json.dumps(result, indent=2))
+    for sampler in args.sampler:
+        result = measure(args, sampler, reference)
+        (RESULTS / f"convergence_{name}{sampler}_{args.width}x{args.height}_d{args.max_depth}.json").write_text(json.dumps(result, indent=2))
     return 0
 
 

@@ -20,6 +20,9 @@ $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install -q --upgrade pip
 	$(BIN)/python -m pip install -q -e '.[test,dask]'
+	# bytecode for the package, as pip writes it for every installed one (an editable install gets none;
+	# with PYTHONDONTWRITEBYTECODE set, every command would compile ~50 modules again: ~0.1 s each run)
+	$(BIN)/python -m compileall -q render
 	touch $(STAMP)
 
 render: $(STAMP)

@@ -9,6 +9,10 @@
 3. Time to first image of ``make render`` (configs/cornell_box.toml), with a
    cold and a warm kernel cache, and where it goes.
 
+Both sides run from bytecode (the package is compiled first, as ``make``
+does and as Python itself does on a first run unless PYTHONDONTWRITEBYTECODE
+forbids it).
+
 Usage: ``make bench`` or ``.venv/bin/python bench/core.py [--reps N]``.
 Prints a markdown table; writes bench/results/core.json.
 """
@@ -16,6 +20,7 @@ Prints a markdown table; writes bench/results/core.json.
 from __future__ import annotations
 
 import argparse
+import compileall
 import json
 import os
 import re
@@ -175,6 +180,9 @@ def main():
     ap.add_argument("--reps", type=int, default=3)
     args = ap.parse_args()
     RESULTS.mkdir(parents=True, exist_ok=True)
+    # both sides start from bytecode, as a user's second run does: Mitsuba's modules have theirs from pip;
+    # ours may not, where PYTHONDONTWRITEBYTECODE stops Python writing it (then ~0.1 s of compiling per run)
+    compileall.compile_dir(ROOT / "render", quiet=1)
     with tempfile.TemporaryDirectory() as d:
         tmp = Path(d)
         res = {"whole_process": whole_process(tmp, args.reps)}

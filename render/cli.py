@@ -8,6 +8,7 @@ Progress goes to stderr; ``--quiet`` silences it.
 from __future__ import annotations
 
 import argparse
+import gc
 import os
 import sys
 import time
@@ -324,9 +325,26 @@ def cmd_lens(args: argparse.Namespace) -> int:
 COMMANDS = {"image": cmd_image, "check": cmd_check, "dof": cmd_dof, "dataset": cmd_dataset, "sequence": cmd_sequence, "demo": cmd_demo, "lens": cmd_lens}
 
 
+#: commands that render one frame at most: they run without the cyclic garbage collector (:func:`main`)
+ONE_FRAME_COMMANDS = {"image", "check", "lens"}
+
+
 def main(argv: Sequence[str] | None = None) -> int:
+    """Run one ``render`` command; returns the exit status (0, 1 runtime failure, 2 bad input, 130 interrupted).
+
+    Start-up builds some 10^5 long-lived objects (modules, config schemas,
+    Mitsuba's plugins) and next to no cyclic garbage, so the collector's
+    sweeps over them are wasted: about 0.03 s of a 256 x 256 frame's fixed
+    cost. One-frame commands therefore run with the collector off (their
+    garbage is bounded by one frame); the others, which render many frames,
+    switch it back on once their command starts.
+    """
+    was_enabled = gc.isenabled()
+    gc.disable()
     try:
         args = _build_parser().parse_args(argv)
+        if was_enabled and args.command not in ONE_FRAME_COMMANDS:
+            gc.enable()
         return COMMANDS[args.command](args)
     except InputError as e:
         for line in e.lines:
@@ -344,7 +362,21 @@ def main(argv: Sequence[str] | None = None) -> int:
     except Exception as e:  # a bug or an environment failure: one line, exit 1
         print(f"render: runtime failure: {type(e).__name__}: {e}", file=sys.stderr)
         return 1
+    finally:
+        if was_enabled:
+            gc.enable()
+
+
+def run() -> NoReturn:
+    """The ``render`` console script: :func:`main`, then exit.
+
+    Freezing every object first spares the interpreter's teardown a last
+    collection over all of them (0.04-0.08 s measured at the end of a frame).
+    """
+    code = main()
+    gc.freeze()
+    sys.exit(code)
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    run()

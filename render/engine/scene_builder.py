@@ -7,7 +7,6 @@ merge shapes that share a BSDF: ground truth needs them apart.
 
 from __future__ import annotations
 
-import xml.etree.ElementTree as ET
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -218,6 +217,8 @@ def xml_without_sensor(path: str | Path) -> tuple[str, list[str]]:
     names : list of str
         The shapes' original ids (or ``shape_<n>``) in id order.
     """
+    import xml.etree.ElementTree as ET  # only Mitsuba XML scenes need it
+
     try:
         tree = ET.parse(path)
     except ET.ParseError as e:

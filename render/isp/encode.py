@@ -36,10 +36,15 @@ def prefetch_colour() -> None:
         _prefetch.start()
 
 
+@functools.cache
+def _colour_science_version() -> str:
+    return version("colour-science")  # a scan of the installed packages' metadata: a few ms, so once
+
+
 def thresholds_path() -> Path:
     """Where the thresholds are cached: per colour-science version, under ``$XDG_CACHE_HOME/render``."""
     base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "render"
-    return base / f"srgb8-thresholds-colour-science-{version('colour-science')}.npy"
+    return base / f"srgb8-thresholds-colour-science-{_colour_science_version()}.npy"
 
 
 def thresholds_cached() -> bool:

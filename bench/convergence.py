@@ -51,8 +51,8 @@ BLOCK, TOP = 8, 0.01
 
 
 def block_variance(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Per-block mean of ``(a - b)^2 / 2`` over pixels and channels, (H // BLOCK, W // BLOCK)."""
-    d2 = ((a.astype(np.float64) - b) ** 2 / 2.0).mean(axis=2)
+    """Per-block mean of ``(a - b)^2 / 2`` over pixels and channels (float64 images), (H // BLOCK, W // BLOCK)."""
+    d2 = ((a - b) ** 2 / 2.0).mean(axis=2)
     H, W = (s // BLOCK * BLOCK for s in d2.shape)
     return d2[:H, :W].reshape(H // BLOCK, BLOCK, W // BLOCK, BLOCK).mean(axis=(1, 3))
 
@@ -99,15 +99,14 @@ def measure(args, sampler: str, reference: np.ndarray | None) -> dict:
     for k, n in enumerate(args.spp):
         counts = engine.pass_counts(n)
         t0 = time.perf_counter()
-        a, b = (engine.radiance(counts, [s]) for s in FrameSeeds(7, k).mitsuba(2))
+        a, b = (engine.radiance(counts, [s]).astype(np.float64) for s in FrameSeeds(7, k).mitsuba(2))
         seconds = time.perf_counter() - t0
         blocks.append(block_variance(a, b))
-        noise = float(np.sqrt(np.mean((a.astype(np.float64) - b) ** 2) / 2.0))
+        noise = float(np.sqrt(np.mean((a - b) ** 2) / 2.0))
         rows.append({"spp": n, "spp_taken": sum(counts), "noise": noise, "seconds": seconds,
                      "msamples_per_s": 2 * w * h * sum(counts) / seconds / 1e6})
         if reference is not None:  # both renders against the reference: twice the pixels, the same expectation
-            rows[-1]["rmse_vs_reference"] = float(np.sqrt((np.mean((a.astype(np.float64) - reference) ** 2)
-                                                           + np.mean((b.astype(np.float64) - reference) ** 2)) / 2.0))
+            rows[-1]["rmse_vs_reference"] = float(np.sqrt((np.mean((a - reference) ** 2) + np.mean((b - reference) ** 2)) / 2.0))
     top = np.argsort(blocks[-1].ravel())[::-1][:max(1, int(TOP * blocks[-1].size))]
     bulk = np.setdiff1d(np.arange(blocks[-1].size), top)
     for row, bv in zip(rows, blocks):

@@ -372,7 +372,7 @@ def write_frame(frame: Frame, folder: str | Path, stem: Optional[str] = None) ->
         if outputs.mc_error and frame.mc_error is not None:
             ch.update({f"mc_error.{c}": frame.mc_error[..., i] for i, c in enumerate("RGB")})
         files["exr"] = out_dir / f"{stem}.exr"
-        write_exr(files["exr"], ch)
+        write_exr(files["exr"], ch, threads=meta["render"]["threads_used"])  # the render's CPUs (render.threads, a worker's share)
     if outputs.png:
         from .io.images import write_png
 

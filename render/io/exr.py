@@ -12,7 +12,7 @@ import OpenEXR
 from .atomic import atomic_path
 
 
-def write_exr(path: str | Path, channels: dict) -> None:
+def write_exr(path: str | Path, channels: dict, threads: int = 0) -> None:
     """Write named single-channel images to one scanline EXR, atomically.
 
     Parameters
@@ -21,6 +21,11 @@ def write_exr(path: str | Path, channels: dict) -> None:
     channels : dict of str -> ndarray (H, W)
         float32 (or float16) and uint32 arrays; names such as ``R``, ``Z``,
         ``normal.X``, ``mask.ID``.
+    threads : int
+        Threads OpenEXR compresses and reads back line blocks on; 0, its
+        default, none but the caller's (a frame passes its render's). A
+        256 x 256 frame's EXR takes 9 ms on 2 instead of 15 on 1; the file's
+        bytes are the same for any count.
     """
     data = {}
     for name, arr in channels.items():
@@ -29,22 +34,12 @@ def write_exr(path: str | Path, channels: dict) -> None:
             arr = arr.astype(np.float32)
         data[name] = arr
     header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage}
-    _use_threads()
+    if OpenEXR.global_thread_count() != threads:
+        OpenEXR.set_global_thread_count(threads)
     with atomic_path(path) as tmp:
         with OpenEXR.File(header, data) as f:
             f.write(str(tmp))
         _check_written(tmp)
-
-
-def _use_threads() -> None:
-    """Let OpenEXR compress (and read back) line blocks on the CPUs this process may use.
-
-    Its thread pool is off by default; with it a 256 x 256 frame's EXR takes
-    9 ms instead of 15, and the file's bytes are the same for any count.
-    """
-    if OpenEXR.global_thread_count() == 0:
-        cpus = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
-        OpenEXR.set_global_thread_count(cpus)
 
 
 def _check_written(tmp: Path) -> None:

@@ -115,7 +115,19 @@ def whole_process(tmp: Path, reps: int) -> dict:
         ours.append(timed(ours_cmd))
         base.append(timed(bare_cmd))
     return {"ours_s": statistics.median(ours), "bare_s": statistics.median(base),
-            "ratio": statistics.median(ours) / statistics.median(base), "reps": reps}
+            "ratio": statistics.median(ours) / statistics.median(base), "ratio_ci95": ratio_ci(ours, base), "reps": reps,
+            "ours_all_s": ours, "bare_all_s": base}
+
+
+def ratio_ci(ours: list, base: list, n: int = 4000) -> list:
+    """95 % bootstrap interval of the ratio of medians, resampling the interleaved pairs together
+    (a pair shares the machine's state of the moment)."""
+    import numpy as np
+
+    o, b = np.asarray(ours), np.asarray(base)
+    idx = np.random.default_rng(0).integers(0, o.size, (n, o.size))
+    r = np.median(o[idx], axis=1) / np.median(b[idx], axis=1)
+    return [float(np.percentile(r, 2.5)), float(np.percentile(r, 97.5))]
 
 
 SENSOR_ONLY = r"""
@@ -193,7 +205,9 @@ def main():
     (RESULTS / "core.json").write_text(json.dumps(res, indent=2))
     wp, so = res["whole_process"], res["sensor_only"]
     print("| benchmark | ours | baseline | ratio |\n|---|---|---|---|")
-    print(f"| `render image` process vs bare Mitsuba process ({W}x{H}, {SPP} spp, Cornell box) | {wp['ours_s']:.2f} s | {wp['bare_s']:.2f} s | {wp['ratio']:.3f} |")
+    lo, hi = wp["ratio_ci95"]
+    print(f"| `render image` process vs bare Mitsuba process ({W}x{H}, {SPP} spp, Cornell box) | {wp['ours_s']:.2f} s | {wp['bare_s']:.2f} s "
+          f"| {wp['ratio']:.3f} (95 % {lo:.3f}-{hi:.3f}) |")
     print(f"| camera sensor alone vs `perspective` (render calls) | {so['ours_s']:.3f} s | {so['perspective_s']:.3f} s | {so['ratio']:.3f} |")
     for label, st in res["first_image"].items():
         print(f"\nmake render, {label} kernel cache: " + ", ".join(f"{k} {v:.2f} s" for k, v in st.items()))

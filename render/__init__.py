@@ -18,7 +18,7 @@ mitsuba/drjit), :mod:`render.config` and :mod:`render.frame` (one frame),
 :mod:`render.api` and :mod:`render.cli`.
 """
 
-__version__ = "0.1.0"
+from .version import __version__
 
 __all__ = ["load_config", "render_frame", "write_frame", "render_rig", "write_rig", "Frame", "LoadedConfig",
            "InputError", "ConfigError", "SceneError", "EngineError", "__version__"]

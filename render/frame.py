@@ -264,8 +264,10 @@ class FramePipeline:
         if object_block is not None:
             meta["objects"] = object_block
         from .engine.setup import versions
+        from .version import __version__
 
-        meta["versions"] = versions()
+        # the package's version from the package itself: importlib.metadata would scan every installed distribution
+        meta["versions"] = {"package": __version__, **versions()}
         if extra_metadata:
             meta.update(extra_metadata)
 

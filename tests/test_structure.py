@@ -22,14 +22,14 @@ PACKAGE = ROOT / "render"
 
 #: layer of each top-level module or sub-package, bottom up
 LAYERS = [
-    {"errors", "validation", "seeds", "io"},
+    {"errors", "validation", "seeds", "io", "version"},
     {"camera"},
     {"sensor"},
     {"isp"},
     {"scene"},
     {"labels"},
     {"engine"},
-    {"config", "frame", "auto_spp", "rig"},
+    {"config", "frame", "auto_spp", "rig", "prefetch"},
     {"dof", "dataset", "demo", "sequence"},
     {"api", "cli", "__init__"},
 ]

@@ -128,11 +128,8 @@ def start(variant: str = "llvm_ad_rgb", threads: int = 0) -> ModuleType:
 
 
 def versions() -> dict:
-    """Versions of this package, Mitsuba, Dr.Jit and the LLVM in use."""
-    from importlib.metadata import version
-
+    """Versions of Mitsuba, Dr.Jit and the LLVM in use (the package's own: ``render.__version__``)."""
     import drjit as dr
     import mitsuba as mi
 
-    return {"package": version("render"), "mitsuba": mi.__version__, "drjit": dr.__version__,
-            "llvm": ".".join(map(str, dr.detail.llvm_version()))}
+    return {"mitsuba": mi.__version__, "drjit": dr.__version__, "llvm": ".".join(map(str, dr.detail.llvm_version()))}

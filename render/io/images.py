@@ -9,6 +9,10 @@ from PIL import Image
 
 from .atomic import atomic_path
 
+# the format plugins Pillow loads at its first save (Image.preinit): here, so that importing this
+# module while a frame renders (render.prefetch) takes them off the path after the render
+Image.preinit()
+
 #: zlib level of every PNG: 3 writes a render's PNG about 3x faster than Pillow's default 6, about 10 % larger
 #: (a noisy 256 x 256 frame: 7.6 ms and 94 KB against 25 ms and 86 KB); the pixels are the same
 PNG_COMPRESS_LEVEL = 3

@@ -2,6 +2,7 @@
 
 import colour
 import numpy as np
+import pytest
 
 from render.isp import encode
 
@@ -45,3 +46,29 @@ def test_cache_is_written_once_and_reused(tmp_path, monkeypatch):
     encode.srgb8_thresholds.cache_clear()
     np.testing.assert_array_equal(encode.srgb8_thresholds(), first)
     encode.srgb8_thresholds.cache_clear()
+
+
+def _threshold_count(x):
+    """The encoding's definition: how many thresholds lie at or below x, compared in float64 (exact for both types)."""
+    return np.searchsorted(encode.srgb8_thresholds(), np.nan_to_num(np.asarray(x, np.float64), nan=0.0), side="right")
+
+
+@pytest.mark.parametrize("dtype", [np.float32, np.float64])
+def test_the_bucket_table_gives_the_threshold_count_exactly(dtype):
+    """At every threshold, one ulp either side, every bucket's first and last value, and the special values."""
+    t = encode.srgb8_thresholds().astype(dtype)
+    uint, shift = encode._BUCKET_BITS[np.dtype(dtype)]
+    buckets = np.arange((int(np.array(1.0, dtype).view(uint)) >> shift) + 1, dtype=uint)
+    edges = np.concatenate([(buckets << uint(shift)).view(dtype), ((buckets << uint(shift)) | uint((1 << shift) - 1)).view(dtype)])
+    x = np.concatenate([np.nextafter(t, dtype(-1)), t, np.nextafter(t, dtype(2)), edges[edges <= 1],
+                        np.random.default_rng(2).random(200_000).astype(dtype),
+                        np.array([np.nan, np.inf, -np.inf, -0.0, 0.0, -1e-30, 1.0, 1.0 + 1e-6, 7.0], dtype)])
+    ours = encode.srgb_8bit(x)
+    assert ours.dtype == np.uint8
+    assert np.array_equal(ours, _threshold_count(x))
+
+
+def test_other_input_types_are_encoded_as_float64():
+    x = np.array([0.0, 0.2, 0.5, 1.0, 3.0])
+    for a in (x.astype(np.float16), (x > 0.4).astype(np.int64), [0.0, 0.2, 0.5, 1.0, 3.0]):
+        assert np.array_equal(encode.srgb_8bit(a), _threshold_count(np.asarray(a, np.float64)))

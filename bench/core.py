@@ -3,7 +3,9 @@
 1. Whole process: ``render image`` (config -> files: EXR with ground truth,
    PNG, JSON) against a bare Python process that renders the same Mitsuba
    scene with the built-in ``perspective`` sensor and writes an EXR. Cornell
-   box, 256x256, 128 spp, warm kernel cache for both, runs interleaved.
+   box, 256x256, 128 spp, warm kernel cache for both, runs interleaved in
+   pairs; the ratio is the median of the pairs' ratios (with a bootstrap
+   interval), the ratio of the two medians alongside.
 2. The camera sensor alone: our ``opencv_camera`` against ``perspective`` in
    one process on the same scene (render calls only), interleaved.
 3. Time to first image of ``make render`` (configs/cornell_box.toml), with a
@@ -114,20 +116,26 @@ def whole_process(tmp: Path, reps: int) -> dict:
     for _ in range(reps):
         ours.append(timed(ours_cmd))
         base.append(timed(bare_cmd))
-    return {"ours_s": statistics.median(ours), "bare_s": statistics.median(base),
-            "ratio": statistics.median(ours) / statistics.median(base), "ratio_ci95": ratio_ci(ours, base), "reps": reps,
+    paired, ci = paired_ratio(ours, base)
+    return {"ours_s": statistics.median(ours), "bare_s": statistics.median(base), "ratio": paired, "ratio_ci95": ci,
+            "ratio_of_medians": statistics.median(ours) / statistics.median(base), "reps": reps,
             "ours_all_s": ours, "bare_all_s": base}
 
 
-def ratio_ci(ours: list, base: list, n: int = 4000) -> list:
-    """95 % bootstrap interval of the ratio of medians, resampling the interleaved pairs together
-    (a pair shares the machine's state of the moment)."""
+def paired_ratio(ours: list, base: list, n: int = 4000) -> tuple[float, list]:
+    """Median of the per-pair ratios ours/bare, with its 95 % bootstrap interval (pairs resampled).
+
+    The two runs of a pair follow each other, so they share the machine's
+    state of the moment: a slow stretch of a shared host lengthens both, and
+    the pair's ratio keeps what the process adds. The ratio of the two
+    medians (also reported) mixes stretches and moves with them.
+    """
     import numpy as np
 
-    o, b = np.asarray(ours), np.asarray(base)
-    idx = np.random.default_rng(0).integers(0, o.size, (n, o.size))
-    r = np.median(o[idx], axis=1) / np.median(b[idx], axis=1)
-    return [float(np.percentile(r, 2.5)), float(np.percentile(r, 97.5))]
+    r = np.asarray(ours) / np.asarray(base)
+    idx = np.random.default_rng(0).integers(0, r.size, (n, r.size))
+    boot = np.median(r[idx], axis=1)
+    return float(np.median(r)), [float(np.percentile(boot, 2.5)), float(np.percentile(boot, 97.5))]
 
 
 SENSOR_ONLY = r"""
@@ -206,8 +214,9 @@ def main():
     wp, so = res["whole_process"], res["sensor_only"]
     print("| benchmark | ours | baseline | ratio |\n|---|---|---|---|")
     lo, hi = wp["ratio_ci95"]
-    print(f"| `render image` process vs bare Mitsuba process ({W}x{H}, {SPP} spp, Cornell box) | {wp['ours_s']:.2f} s | {wp['bare_s']:.2f} s "
-          f"| {wp['ratio']:.3f} (95 % {lo:.3f}-{hi:.3f}) |")
+    print(f"| `render image` process vs bare Mitsuba process ({W}x{H}, {SPP} spp, Cornell box; median of {wp['reps']} pairs' ratios, "
+          f"95 % interval; ratio of the medians) | {wp['ours_s']:.2f} s | {wp['bare_s']:.2f} s "
+          f"| {wp['ratio']:.3f} ({lo:.3f}-{hi:.3f}; {wp['ratio_of_medians']:.3f}) |")
     print(f"| camera sensor alone vs `perspective` (render calls) | {so['ours_s']:.3f} s | {so['perspective_s']:.3f} s | {so['ratio']:.3f} |")
     for label, st in res["first_image"].items():
         print(f"\nmake render, {label} kernel cache: " + ", ".join(f"{k} {v:.2f} s" for k, v in st.items()))

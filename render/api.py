@@ -119,11 +119,8 @@ def render_frame(config: Union[LoadedConfig, str, Path, dict], progress: Optiona
     loaded = config if isinstance(config, LoadedConfig) else load_config(config)
     t0 = time.perf_counter()
     pipeline = FramePipeline(loaded)
-    from .isp.encode import thresholds_cached
     from .prefetch import after_render, prefetch
 
-    if loaded.cfg.sensor is not None or loaded.cfg.outputs.png and not thresholds_cached():
-        prefetch("colour")  # demosaicing (or a first encoding) imports colour-science: overlap it with the render
     prefetch(*after_render(loaded.cfg.outputs, loaded.cfg.sensor is not None))
     frame = pipeline.frame(loaded, 0, progress)
     frame.timings_s = {"load": pipeline.load_s, **frame.timings_s, "total": time.perf_counter() - t0}

@@ -32,12 +32,20 @@ def _import_all(names: tuple[str, ...]) -> None:
 
 
 def after_render(outputs, sensor: bool) -> tuple[str, ...]:
-    """The modules a frame with these ``[outputs]`` (and a ``[sensor]`` or not) imports after its render."""
+    """The modules a frame with these ``[outputs]`` (and a ``[sensor]`` or not) imports after its render.
+
+    The writers first, colour-science (seconds, not milliseconds) last, so
+    that the quick ones are ready when the render ends.
+    """
+    from .isp.encode import thresholds_cached
+
     names = AFTER_RENDER
     if sensor and outputs.raw:
         names += ("tifffile",)  # the raw TIFF (render.io.images imports it only when one is written)
     if sensor and outputs.dng:
         names += ("render.io.dng",)
+    if sensor or outputs.png and not thresholds_cached():  # demosaicing, or a first sRGB encoding
+        names += ("colour",)
     return names
 
 

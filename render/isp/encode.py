@@ -8,8 +8,7 @@ once with colour-science's sRGB decoding and cached on disk, because
 ``render image`` process, more than the rest of our overhead together.
 
 A value's code is the count of thresholds at or below it. Rather than a
-binary search per value (8 ms for a 256 x 256 frame), the value's bits say
-where it is: sign, exponent and the top 7 mantissa bits name a bucket of
+binary search per value, the value's bits say where it is: sign, exponent and the top 7 mantissa bits name a bucket of
 relative width at most 2^-7 = 0.78 %, whose code at its bottom is
 tabulated. Neighbouring thresholds are at least 0.89 % apart (the OETF's
 slope; the closest pair is at the top), so at most one lies inside a bucket

@@ -89,7 +89,7 @@ from pydantic import Field, field_validator
 
 from ..validation import FileName, PositiveFloat, Vec3
 from .aliasing_mtf import box_transfer, gaussian_transfer, slanted_edge_mtf
-from .base import DemoCfg, Outcome, Row, raise_problems, render_all
+from .base import DemoCfg, Outcome, Row, find_object, raise_problems, render_all
 from .plot import ACCENT, MEASURED_STYLE, PREDICTED_STYLE, display, formula_box, new_figure, show_picture
 
 NAME = "aliasing"
@@ -213,10 +213,9 @@ def predicted_energy(gx: np.ndarray, gz: np.ndarray, T) -> np.ndarray:
 
 def _board(scene, name, key="demo.board", tolerance_m=0.0):
     """``((object, square_m, in-plane axes (2, 3)), None)`` of a checkerboard lying face up on y = 0 (within ``tolerance_m``), or ``(None, problem)``."""
-    try:
-        obj = scene.object(name)
-    except KeyError:
-        return None, f"{key}: no object named {name!r} in the scene"
+    obj, problem = find_object(scene, name, key)
+    if problem:
+        return None, problem
     tex = getattr(scene.material_of(obj), "color", None)
     n = obj.rotation_matrix() @ np.array([0.0, 0.0, 1.0])
     if obj.shape != "rectangle" or getattr(tex, "type", None) != "checkerboard" or abs(n[1] - 1.0) > 1e-9 or abs(obj.position[1]) > tolerance_m:

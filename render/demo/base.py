@@ -314,6 +314,14 @@ def load(name: str, module: Any, path: str | Path, quick: bool = False) -> DemoC
     return DemoContext(name, path, raw, frame_values, quick, loaded, cfg)
 
 
+def find_object(scene, name: str, key: str, where: str = "the scene") -> tuple[Any, Optional[str]]:
+    """``(object, None)`` for the scene object ``name``, or ``(None, problem)``: the line naming ``key`` when there is none."""
+    try:
+        return scene.object(name), None
+    except KeyError:
+        return None, f"{key}: no object named {name!r} in {where}"
+
+
 def raise_problems(problems: list[str], ctx: DemoContext) -> None:
     """Raise the ``key: message`` problems of a plan as one ConfigError (if any)."""
     if problems:

@@ -46,7 +46,7 @@ import numpy as np
 from pydantic import Field
 
 from ..validation import Distinct
-from .base import Outcome, PictureCfg, Row, picture_problems, picture_variant, raise_problems, render_all
+from .base import Outcome, PictureCfg, Row, find_object, picture_problems, picture_variant, raise_problems, render_all
 from .measure import sagitta
 from .plot import ACCENT, formula_box, new_figure, show_picture
 
@@ -79,10 +79,9 @@ class Setting:
 
 
 def _board(scene, name):
-    try:
-        obj = scene.object(name)
-    except KeyError:
-        return None, f"demo.board: no object named {name!r} in the scene"
+    obj, problem = find_object(scene, name, "demo.board")
+    if problem:
+        return None, problem
     if obj.shape != "chessboard":
         return None, f"demo.board: {name!r} must be a chessboard (got a {obj.shape})"
     return obj, None

@@ -48,7 +48,7 @@ from typing import Annotated
 import numpy as np
 from pydantic import Field
 
-from .base import DemoCfg, Outcome, Row, raise_problems, render_all
+from .base import DemoCfg, Outcome, Row, find_object, raise_problems, render_all
 from .measure import edge_position, edge_window, fit_line
 from .plot import ACCENT, MEASURED_STYLE, PREDICTED_STYLE, formula_box, new_figure, show_picture
 
@@ -100,15 +100,13 @@ class Frame:
 
 
 def _target(scene, name, key, row: bool):
-    try:
-        obj = scene.object(name)
-    except KeyError:
-        return None, f"{key}: no object named {name!r} in the scene"
+    obj, problem = find_object(scene, name, key)
+    if problem:
+        return None, problem
     tex = getattr(scene.material_of(obj), "color", None)
     if obj.shape != "rectangle" or getattr(tex, "type", None) != "checkerboard":
         return None, f"{key}: {name!r} must be a rectangle with a checkerboard colour (its bands)"
-    s = obj.scale_vector()
-    w, h = obj.size[0] * s[0], obj.size[1] * s[1]
+    w, h = obj.rectangle_size_m()
     sq = tex.square_m
     length, width = (w, h) if row else (h, w)
     n = length / sq

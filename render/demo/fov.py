@@ -44,7 +44,7 @@ import numpy as np
 from pydantic import Field
 
 from ..validation import Distinct, PositiveFloat
-from .base import DemoCfg, Outcome, Row, raise_problems, render_all
+from .base import DemoCfg, Outcome, Row, find_object, raise_problems, render_all
 from .measure import edge_position, edge_window, fit_line
 from .plot import ACCENT, MEASURED_STYLE, PREDICTED_STYLE, footprints, formula_box, new_figure, plan_view, ray_reach, show_picture
 
@@ -93,10 +93,9 @@ class Picture:
 
 def _ruler_edges(scene, name: str, key: str) -> tuple[list, list]:
     """``(edges, problems)`` of one ruler object."""
-    try:
-        obj = scene.object(name)
-    except KeyError:
-        return [], [f"{key}: no object named {name!r} in the scene"]
+    obj, problem = find_object(scene, name, key)
+    if problem:
+        return [], [problem]
     mat = scene.material_of(obj)
     tex = getattr(mat, "color", None)
     if obj.shape != "rectangle" or getattr(tex, "type", None) != "checkerboard":

@@ -55,7 +55,7 @@ import numpy as np
 from pydantic import Field
 
 from ..validation import Distinct, PositiveFloat
-from .base import DemoCfg, Outcome, Row, raise_problems, render_all
+from .base import DemoCfg, Outcome, Row, find_object, raise_problems, render_all
 from .measure import fit_line, stripe_centre
 from .plot import ACCENT, PREDICTED_STYLE, new_figure, show_picture
 
@@ -114,14 +114,12 @@ class View:
 
 
 def _line(scene, name, key):
-    try:
-        obj = scene.object(name)
-    except KeyError:
-        return None, f"{key}: no object named {name!r} in the scene"
+    obj, problem = find_object(scene, name, key)
+    if problem:
+        return None, problem
     if obj.shape != "rectangle":
         return None, f"{key}: {name!r} must be a rectangle (a painted line)"
-    s = obj.scale_vector()
-    w, h = obj.size[0] * s[0], obj.size[1] * s[1]
+    w, h = obj.rectangle_size_m()
     R, t = obj.rotation_matrix(), np.asarray(obj.position, float)
     along, across, length, half = (R[:, 1], R[:, 0], h, w / 2) if h >= w else (R[:, 0], R[:, 1], w, h / 2)
     return Line(name, scene.instance_id(name), t - along * length / 2, t + along * length / 2, across, half), None

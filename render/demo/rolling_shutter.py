@@ -66,7 +66,7 @@ import numpy as np
 from pydantic import Field
 
 from ..validation import FileName, PositiveFloat, Vec3
-from .base import DemoCfg, Outcome, Row, raise_problems, render_all
+from .base import DemoCfg, Outcome, Row, find_object, raise_problems, render_all
 from .measure import edge_position, edge_window, fit_line, stripe_centre
 from .plot import ACCENT, PREDICTED_STYLE, display, formula_box, new_figure, show_picture
 
@@ -216,14 +216,12 @@ def measure_fence(targets: list, radiance: np.ndarray, ids: np.ndarray, hedge_id
 
 # ------------------------------------------------------------------ the propeller
 def _blade(scene, name: str, key: str):
-    try:
-        obj = scene.object(name)
-    except KeyError:
-        return None, f"{key}: no object named {name!r} in the propeller scene"
+    obj, problem = find_object(scene, name, key, "the propeller scene")
+    if problem:
+        return None, problem
     if obj.shape != "rectangle":
         return None, f"{key}: {name!r} must be a rectangle (a blade)"
-    s = obj.scale_vector()
-    w, h = obj.size[0] * s[0], obj.size[1] * s[1]
+    w, h = obj.rectangle_size_m()
     R, c = obj.rotation_matrix(), np.asarray(obj.position, float)
     corners = np.array([c + R @ np.array([a * w / 2, b * h / 2, 0.0]) for a, b in ((-1, -1), (1, -1), (1, 1), (-1, 1))])
     return (scene.instance_id(name), corners), None
@@ -376,12 +374,8 @@ def prepare(ctx) -> list[Shot]:
                 problems.append(bad)
             else:
                 blades.append(b)
-        try:
-            hub = scene.object(cfg.hub)
-        except KeyError:
-            problems.append(f"demo.hub: no object named {cfg.hub!r} in the propeller scene")
-            raise_problems(problems, ctx)
-        raise_problems(problems, ctx)
+        hub, problem = find_object(scene, cfg.hub, "demo.hub", "the propeller scene")
+        raise_problems(problems + ([problem] if problem else []), ctx)
         hub_uv = project(pc, pc.R, pc.t, np.asarray(hub.position, float))[0]
         off = float(np.hypot(*(hub_uv - pc.K[:2, 2])))
         if off > 1e-3:

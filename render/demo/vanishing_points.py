@@ -62,7 +62,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .base import DemoCfg, Outcome, Row, raise_problems, render_all
+from .base import DemoCfg, Outcome, Row, find_object, raise_problems, render_all
 from .plot import ACCENT, new_figure, show_picture
 
 NAME = "vanishing_points"
@@ -123,10 +123,8 @@ def prepare(ctx) -> Plan:
     if loaded.scene is None:
         problems.append("scene.file: the vanishing_points demo needs a scene in our TOML format (its box), not Mitsuba XML")
     raise_problems(problems, ctx)
-    try:
-        obj = loaded.scene.object(cfg.box)
-    except KeyError:
-        raise_problems([f"demo.box: no object named {cfg.box!r} in the scene"], ctx)
+    obj, problem = find_object(loaded.scene, cfg.box, "demo.box")
+    raise_problems([problem] if problem else [], ctx)
     if obj.shape != "box":
         raise_problems([f"demo.box: {cfg.box!r} must be a box (its axes are the line families; got a {obj.shape})"], ctx)
     directions = obj.rotation_matrix().T.copy()  # rows: the box's local x, y, z axes in the world

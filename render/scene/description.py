@@ -218,6 +218,11 @@ class Object(Strict):
         m[:3, 3] = np.asarray(self.position, float) + time_s * np.asarray(self.velocity_mps, float)
         return m
 
+    def rectangle_size_m(self) -> tuple[float, float]:
+        """A rectangle's (width, height) along its local x and y, metres, ``scale`` applied."""
+        s = self.scale_vector()
+        return float(self.size[0] * s[0]), float(self.size[1] * s[1])
+
     def board_size_m(self) -> tuple[float, float]:
         """A board (chessboard, charuco, circles_grid): (width, height) of the whole print including the margin, before ``scale``."""
         if self.shape != "chessboard":

@@ -11,6 +11,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+from render.dataset.run import run_dataset
 from render.io.atomic import TMP_MARK
 from tests.helpers import ROOT, write
 
@@ -52,6 +53,14 @@ def small_config(folder: Path, frames: int = 6, spp: int = 2, name: str = "small
     """Write the small dataset config into ``folder``; its path."""
     text = CONFIG.format(name=name, scene=ROOT / "scenes" / "cornell_box.toml", spp=spp, frames=frames)
     return write(folder / f"{name}.toml", text)
+
+
+def reference_dataset(config: Path, frames: int) -> Path:
+    """Render ``config`` once, uninterrupted, into ``reference/`` beside it: what every other way of making it must equal."""
+    out = config.parent / "reference"
+    summary = run_dataset(config, out, quiet=True)
+    assert summary.rendered == frames and not summary.failed
+    return out
 
 
 def files_of(root: Path) -> dict:

@@ -28,7 +28,7 @@ from pathlib import Path
 import pytest
 
 from render.dataset.run import run_dataset
-from tests.dataset.small import assert_same_dataset, small_config
+from tests.dataset.small import assert_same_dataset, reference_dataset, small_config
 from tests.helpers import ROOT
 
 FRAMES = 4
@@ -43,10 +43,7 @@ def config(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def reference(config):
-    out = config.parent / "reference"
-    summary = run_dataset(config, out, quiet=True)
-    assert summary.rendered == FRAMES and not summary.failed
-    return out
+    return reference_dataset(config, FRAMES)
 
 
 def free_port() -> int:

@@ -23,7 +23,7 @@ import pytest
 from render.cli import main
 from render.dataset.run import run_dataset
 from render.io import atomic
-from tests.dataset.small import DATASET_KINDS, FRAME_KINDS, assert_same_dataset, files_of, small_config
+from tests.dataset.small import DATASET_KINDS, FRAME_KINDS, assert_same_dataset, files_of, reference_dataset, small_config
 from tests.helpers import write
 
 FRAMES = 4
@@ -38,10 +38,7 @@ def config(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def reference(config):
-    out = config.parent / "reference"
-    summary = run_dataset(config, out, quiet=True)
-    assert summary.rendered == FRAMES and not summary.failed
-    return out
+    return reference_dataset(config, FRAMES)
 
 
 def fail_at(monkeypatch, target: Path, code: str, where: str = "_sync"):

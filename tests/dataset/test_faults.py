@@ -27,7 +27,7 @@ import pytest
 
 from render.dataset import runners
 from render.dataset.run import run_dataset
-from tests.dataset.small import assert_same_dataset, small_config
+from tests.dataset.small import assert_same_dataset, reference_dataset, small_config
 
 FRAMES = 6
 KILLED, FAILING = 2, 3
@@ -85,10 +85,7 @@ def config(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def reference(config):
-    out = config.parent / "reference"
-    summary = run_dataset(config, out, quiet=True)
-    assert summary.rendered == FRAMES and not summary.failed
-    return out
+    return reference_dataset(config, FRAMES)
 
 
 @pytest.fixture

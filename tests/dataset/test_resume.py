@@ -26,6 +26,7 @@ import pytest
 from render.cli import main
 from render.dataset import runners
 from render.dataset.run import run_dataset
+from tests.dataset.small import assert_same_dataset, files_of, manifest_without_seconds, reference_dataset
 from tests.helpers import ROOT, write
 
 FRAMES = 6
@@ -70,33 +71,7 @@ def config(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def reference(config):
-    out = config.parent / "reference"
-    summary = run_dataset(config, out, quiet=True)
-    assert summary.rendered == FRAMES and not summary.failed
-    return out
-
-
-def files_of(root: Path) -> dict:
-    return {p.relative_to(root).as_posix(): p for p in sorted(root.rglob("*")) if p.is_file()}
-
-
-def manifest_without_seconds(path: Path) -> list:
-    records = [json.loads(line) for line in path.read_text().splitlines()]
-    for r in records:
-        assert r.pop("seconds") > 0
-    return records
-
-
-def assert_same_dataset(out: Path, ref: Path):
-    mine, theirs = files_of(out), files_of(ref)
-    assert sorted(mine) == sorted(theirs)
-    assert not [name for name in mine if TMP_MARK in name]
-    for name, path in theirs.items():
-        if name == "manifest.jsonl":
-            assert manifest_without_seconds(mine[name]) == manifest_without_seconds(path)
-        else:
-            assert mine[name].read_bytes() == path.read_bytes(), name
-    assert len(mine["manifest.jsonl"].read_text().splitlines()) == FRAMES
+    return reference_dataset(config, FRAMES)
 
 
 def test_reference_is_complete(reference):
@@ -157,7 +132,7 @@ def test_sigkill_then_rerun_gives_the_uninterrupted_dataset(config, reference):
     (out / f".manifest{TMP_MARK}a9b8c7.jsonl").write_text("partial")
     summary = run_dataset(config, out, quiet=True)
     assert summary.skipped == done and summary.rendered == FRAMES - done and not summary.failed
-    assert_same_dataset(out, reference)
+    assert_same_dataset(out, reference, FRAMES)
 
 
 def snapshot(root: Path) -> dict:
@@ -200,7 +175,7 @@ def test_two_local_workers_recycled_give_the_same_bytes(config, reference):
     # recycle after 2 frames: six frames take three generations of worker processes
     summary = run_dataset(config, out, workers=2, quiet=True, recycle_after=2)
     assert summary.rendered == FRAMES and not summary.failed
-    assert_same_dataset(out, reference)
+    assert_same_dataset(out, reference, FRAMES)
 
 
 def test_dask_cluster_gives_the_same_bytes(config, reference):
@@ -211,7 +186,7 @@ def test_dask_cluster_gives_the_same_bytes(config, reference):
         # the worker reloads its scene every 2 frames: three loads for six frames
         summary = run_dataset(config, out, scheduler=cluster.scheduler_address, quiet=True, recycle_after=2)
     assert summary.rendered == FRAMES and not summary.failed
-    assert_same_dataset(out, reference)
+    assert_same_dataset(out, reference, FRAMES)
 
 
 def test_failed_frame_is_retried_then_reported(config, reference, monkeypatch, capsys):
@@ -234,4 +209,4 @@ def test_failed_frame_is_retried_then_reported(config, reference, monkeypatch, c
     monkeypatch.setattr(runners, "frame_job", real)
     summary = run_dataset(config, out, quiet=True)
     assert summary.rendered == 1 and summary.failure_lines() == []
-    assert_same_dataset(out, reference)
+    assert_same_dataset(out, reference, FRAMES)

@@ -27,8 +27,7 @@ from pathlib import Path
 import pytest
 
 from render.dataset.folder import Claims
-from render.dataset.run import run_dataset
-from tests.dataset.small import assert_same_dataset, small_config
+from tests.dataset.small import assert_same_dataset, reference_dataset, small_config
 from tests.helpers import ROOT, write
 
 FRAMES = 12
@@ -57,10 +56,7 @@ def config(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def reference(config):
-    out = config.parent / "reference"
-    summary = run_dataset(config, out, quiet=True)
-    assert summary.rendered == FRAMES and not summary.failed
-    return out
+    return reference_dataset(config, FRAMES)
 
 
 def launch(config, out, log: Path) -> subprocess.Popen:

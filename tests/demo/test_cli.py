@@ -59,6 +59,17 @@ def edited(tmp_path, name: str, old: str, new: str):
     return path
 
 
+def refused(tmp_path, capsys, name: str, old: str, new: str):
+    """Run demo ``name`` --quick on its config edited (:func:`edited`): it must exit 2 with no traceback and write nothing. ``(config, stderr)``."""
+    config = edited(tmp_path, name, old, new)
+    out = tmp_path / "out"
+    assert main(["demo", name, "--config", str(config), "--out", str(out), "--quick"]) == 2
+    err = capsys.readouterr().err
+    assert "Traceback" not in err
+    assert not out.exists()  # nothing written
+    return config, err
+
+
 #: (demo, text in its config, replacement, the key the refusal must name)
 IMPOSSIBLE = [
     # a telephoto so long that fewer than 6 squares of the ruler fit across the picture
@@ -91,13 +102,27 @@ IMPOSSIBLE = [
 
 @pytest.mark.parametrize("name, old, new, key", IMPOSSIBLE)
 def test_impossible_demonstration_exits_2_naming_the_key(name, old, new, key, tmp_path, capsys):
-    config = edited(tmp_path, name, old, new)
-    out = tmp_path / "out"
-    assert main(["demo", name, "--config", str(config), "--out", str(out), "--quick"]) == 2
-    err = capsys.readouterr().err
+    config, err = refused(tmp_path, capsys, name, old, new)
     assert f"{config}: {key}: " in err, err
-    assert "Traceback" not in err
-    assert not out.exists()  # nothing written
+
+
+#: (demo, text in its config, replacement naming an object the scene lacks, the key the refusal must name, where it looked)
+MISSING_OBJECTS = [
+    ("orthographic", 'lines = ["edge_line_left", "edge_line_right"]', 'lines = ["edge_line_left", "nope"]', "demo.lines[1]", "the scene"),
+    ("fov", 'rulers = ["ruler_back", "ruler_left", "ruler_right"]', 'rulers = ["ruler_back", "nope", "ruler_right"]', "demo.rulers[1]", "the scene"),
+    ("dolly_zoom", 'subject = "staff"', 'subject = "nope"', "demo.subject", "the scene"),
+    ("distortion", 'board = "board"', 'board = "nope"', "demo.board", "the scene"),
+    ("vanishing_points", 'box = "building"', 'box = "nope"', "demo.box", "the scene"),
+    ("aliasing", "oversampling = 5 ", 'board = "nope"\noversampling = 5 ', "demo.board", "the scene"),
+    ("rolling_shutter", 'fence_boards = "board_"', 'fence_boards = "board_"\nhub = "nope"', "demo.hub", "the propeller scene"),
+    ("rolling_shutter", 'fence_boards = "board_"', 'fence_boards = "board_"\nblades = ["blade_0", "nope"]', "demo.blades[1]", "the propeller scene"),
+]
+
+
+@pytest.mark.parametrize("name, old, new, key, where", MISSING_OBJECTS)
+def test_a_demo_naming_a_missing_object_exits_2(name, old, new, key, where, tmp_path, capsys):
+    config, err = refused(tmp_path, capsys, name, old, new)
+    assert f"{config}: {key}: no object named 'nope' in {where}" in err, err
 
 
 def test_demo_schema_keys():

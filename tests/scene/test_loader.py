@@ -151,3 +151,15 @@ def test_apply_overrides_copies_and_reports():
     assert [o["radius"] for o in out["objects"]] == [0.2, 0.3]  # an unnamed object answers to object_<n>
     assert touched == {0: "ball", 1: "object_2"} and missing == ["nope"]
     assert raw["objects"][0]["radius"] == 0.5  # the parsed scene is not changed
+
+
+def test_a_rectangles_size_takes_its_scale(tmp_path):
+    scene = write(tmp_path / "s.toml", """
+        [[objects]]
+        name = "card"
+        shape = "rectangle"
+        size = [2.0, 1.0]
+        scale = [3.0, 0.5, 1.0]
+        """)
+    card = load_scene(scene).object("card")
+    assert card.rectangle_size_m() == (6.0, 0.5)  # local x and y lengths, each times its own scale

@@ -50,6 +50,12 @@ def _build_parser() -> argparse.ArgumentParser:
                             help="folder the files go into (default: outputs/<name>/, name = the config's name or file stem)")
         sp.add_argument("--quiet", action="store_true", help="no progress or summary on stderr")
 
+    def runners(sp: argparse.ArgumentParser, what: str) -> None:
+        """The flags of the many-frame commands: where their frames render, and a folder made from another config."""
+        sp.add_argument("--workers", type=int, default=1, metavar="N", help="local worker processes (default 1: this process)")
+        sp.add_argument("--scheduler", metavar="ADDRESS", help="render on an existing Dask distributed cluster (e.g. tcp://10.0.0.5:8786)")
+        sp.add_argument("--overwrite", action="store_true", help=f"replace a {what} in --out that was made from a different config")
+
     sp = sub.add_parser("image", help="render one frame", description="Render one frame: EXR (radiance and ground truth), PNG, raw TIFF/DNG and JSON metadata.")
     common(sp)
     sp.add_argument("--spp", type=_spp, metavar="N", help="samples per pixel, or 'auto' (overrides render.spp)")
@@ -64,18 +70,14 @@ def _build_parser() -> argparse.ArgumentParser:
                         description="Render the frames of CONFIG's [dataset] table into frames/ with manifest.jsonl, transforms.json "
                                     "(nerfstudio), colmap/ and scene_camera.json + depth/ (BOP). Rerunning renders only the missing frames.")
     common(sp)
-    sp.add_argument("--workers", type=int, default=1, metavar="N", help="local worker processes (default 1: this process)")
-    sp.add_argument("--scheduler", metavar="ADDRESS", help="render on an existing Dask distributed cluster (e.g. tcp://10.0.0.5:8786)")
-    sp.add_argument("--overwrite", action="store_true", help="replace a dataset in --out that was made from a different config")
+    runners(sp, "dataset")
 
     sp = sub.add_parser("sequence", help="render a sequence: frames in time along keyframed camera and object trajectories",
                         description="Render the frames of CONFIG's [sequence] table (frame k at k / fps) into a dataset folder: frames/, "
                                     "depth/, manifest.jsonl, the camera exports, flow/ with outputs.flow, and preview.mp4. "
                                     "Rerunning renders only the missing frames.")
     common(sp)
-    sp.add_argument("--workers", type=int, default=1, metavar="N", help="local worker processes (default 1: this process)")
-    sp.add_argument("--scheduler", metavar="ADDRESS", help="render on an existing Dask distributed cluster (e.g. tcp://10.0.0.5:8786)")
-    sp.add_argument("--overwrite", action="store_true", help="replace a sequence in --out that was made from a different config")
+    runners(sp, "sequence")
 
     sp = sub.add_parser("dof", help="depth-of-field demonstration: f-number and focus sweep, blur measured against the thin-lens formula",
                         description="Render the [dof] sweep of CONFIG (f-numbers across, focus distances down) and write contact_sheet.png, "

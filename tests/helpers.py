@@ -1,4 +1,4 @@
-"""Helpers the tests share: paths, small files, an engine with a given shutter, EXR reading."""
+"""Helpers the tests share: paths, small files, an engine with a given shutter, EXR reading, the z-test of two sets of renders."""
 
 from __future__ import annotations
 
@@ -45,6 +45,28 @@ def read_exr(path) -> dict:
 
     with OpenEXR.File(str(path), separate_channels=True) as f:
         return {name: np.array(ch.pixels) for name, ch in f.channels().items()}
+
+
+def block_z(a, b, block: int = 4) -> np.ndarray:
+    """|z| per block and channel of ``mean(a) - mean(b)``: are two sets of independent renders the same image?
+
+    ``a`` and ``b`` are sequences of renders (H, W, C), each set with its own
+    seeds. Over every ``block`` x ``block`` pixels the difference of the two
+    means is divided by its standard error from the renders' own sample
+    variances, so for the same image each z is about standard normal (the
+    tests bound mean z^2 and max |z|). Blocks black in every render carry no
+    information and are left out; a block with zero variance but a nonzero
+    difference gives z = inf.
+    """
+    a, b = np.asarray(a, np.float64), np.asarray(b, np.float64)
+    d = a.mean(axis=0) - b.mean(axis=0)
+    v = a.var(axis=0, ddof=1) / len(a) + b.var(axis=0, ddof=1) / len(b)
+    H, W, C = d.shape
+    shape = (H // block, block, W // block, block, C)
+    ds, vs = d.reshape(shape).sum(axis=(1, 3)), v.reshape(shape).sum(axis=(1, 3))
+    informative = (vs > 0) | (ds != 0)
+    with np.errstate(divide="ignore"):
+        return np.abs(ds[informative]) / np.sqrt(vs[informative])
 
 
 #: the smallest valid frame config (as a dict: error lines name it ``<dict>``)

@@ -46,7 +46,7 @@ import pytest
 
 from render.config import validate_frame
 from render.engine.setup import start
-from tests.helpers import ROOT, engine
+from tests.helpers import ROOT, block_z, engine
 
 WIDTH, HEIGHT = 64, 48
 SPP = 121
@@ -111,22 +111,6 @@ def fov_deg(fx):
     return math.degrees(2.0 * math.atan(WIDTH / 2.0 / fx))
 
 
-def block_z(a, b):
-    """|z| per block and channel for the renders ``a`` (ours) and ``b`` (built-in), lists of (H, W, 3).
-
-    Blocks that are black in every render (outside the box) carry no
-    information and are left out; a block with zero variance but a nonzero
-    difference gives z = inf.
-    """
-    d = np.mean(a, axis=0) - np.mean(b, axis=0)
-    v = np.var(a, axis=0, ddof=1) / len(a) + np.var(b, axis=0, ddof=1) / len(b)
-    shape = (HEIGHT // BLOCK, BLOCK, WIDTH // BLOCK, BLOCK, 3)
-    ds, vs = d.reshape(shape).sum(axis=(1, 3)), v.reshape(shape).sum(axis=(1, 3))
-    informative = (vs > 0) | (ds != 0)
-    with np.errstate(divide="ignore"):
-        return np.abs(ds[informative]) / np.sqrt(vs[informative])
-
-
 def agrees(z) -> bool:
     return float(np.mean(z**2)) <= MAX_MEAN_Z2 and float(z.max()) <= MAX_ABS_Z
 
@@ -164,7 +148,7 @@ def thin_lens():
 def test_pinhole_equals_builtin_perspective(pinhole):
     loaded, renderer, ref = pinhole
     render = ours(renderer, loaded.camera)
-    z = block_z([render(s) for s in OUR_SEEDS], ref)
+    z = block_z([render(s) for s in OUR_SEEDS], ref, BLOCK)
     print(f"{summary(z)} (limits: mean z^2 <= {MAX_MEAN_Z2}, max |z| <= {MAX_ABS_Z})")
     assert agrees(z), summary(z)
 
@@ -172,7 +156,7 @@ def test_pinhole_equals_builtin_perspective(pinhole):
 def test_thin_lens_equals_builtin_thinlens(thin_lens):
     loaded, renderer, ref = thin_lens
     render = ours(renderer, loaded.camera)
-    z = block_z([render(s) for s in OUR_SEEDS], ref)
+    z = block_z([render(s) for s in OUR_SEEDS], ref, BLOCK)
     print(f"{summary(z)} (limits: mean z^2 <= {MAX_MEAN_Z2}, max |z| <= {MAX_ABS_Z})")
     assert agrees(z), summary(z)
 
@@ -196,7 +180,7 @@ def test_pinhole_comparison_detects_small_errors(pinhole, change):
     loaded, renderer, ref = pinhole
     cam = scaled_fx(loaded.camera, 1.01) if change == "fx_1pct" else shifted_cx(loaded.camera, 1.0)
     render = ours(renderer, cam)
-    z = block_z([render(s) for s in CHANGED_SEEDS], ref)
+    z = block_z([render(s) for s in CHANGED_SEEDS], ref, BLOCK)
     print(f"{change}: {summary(z)} (must exceed mean z^2 {MAX_MEAN_Z2} or max |z| {MAX_ABS_Z})")
     assert not agrees(z), summary(z)
 
@@ -212,6 +196,6 @@ def test_thin_lens_comparison_detects_small_errors(thin_lens, change):
     cam = loaded.camera
     cam = scaled_fx(cam, 1.01) if change == "fx_1pct" else dataclasses.replace(cam, f_number=cam.f_number * 1.5)
     render = ours(renderer, cam)
-    z = block_z([render(s) for s in CHANGED_SEEDS], ref)
+    z = block_z([render(s) for s in CHANGED_SEEDS], ref, BLOCK)
     print(f"{change}: {summary(z)} (must exceed mean z^2 {MAX_MEAN_Z2} or max |z| {MAX_ABS_Z})")
     assert not agrees(z), summary(z)

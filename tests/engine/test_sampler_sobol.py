@@ -35,7 +35,7 @@ from scipy.stats import qmc
 from render.api import load_config
 from render.engine.setup import start
 from render.seeds import FrameSeeds
-from tests.helpers import ROOT, engine
+from tests.helpers import ROOT, block_z, engine
 
 W, H, BLOCK = 64, 48, 4
 MAX_MEAN_Z2, MAX_ABS_Z = 1.4, 6.0
@@ -114,16 +114,6 @@ def test_every_dimension_is_stratified_past_the_table(mi):
         assert np.array_equal(strata, np.broadcast_to(np.arange(n)[None, :, None], strata.shape)) == expected, sampler
 
 
-def block_z(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Per-block, per-channel z of mean(a) - mean(b), renders along axis 0 (see the module docstring)."""
-    k = a.shape[0]
-    d = a.mean(0) - b.mean(0)
-    v = (a.var(0, ddof=1) + b.var(0, ddof=1)) / k
-    def blocks(x):
-        return x.reshape(H // BLOCK, BLOCK, W // BLOCK, BLOCK, 3).sum((1, 3))
-    return (blocks(d) / np.sqrt(blocks(v))).ravel()
-
-
 def test_unbiased_against_the_independent_sampler(mi):
     renders, spp = 4, 128
     seeds = FrameSeeds(31).mitsuba(2 * renders)
@@ -131,7 +121,7 @@ def test_unbiased_against_the_independent_sampler(mi):
     theirs = cornell("independent", spp)
     a = np.stack([ours.radiance(ours.pass_counts(spp), [s]) for s in seeds[:renders]]).astype(np.float64)
     b = np.stack([theirs.radiance(theirs.pass_counts(spp), [s]) for s in seeds[renders:]]).astype(np.float64)
-    z, biased = block_z(a, b), block_z(a * 1.01, b)
+    z, biased = block_z(a, b, BLOCK), block_z(a * 1.01, b, BLOCK)
     print(f"sobol vs independent: mean z^2 {np.mean(z**2):.2f} (limit {MAX_MEAN_Z2}), max |z| {np.abs(z).max():.2f} (limit {MAX_ABS_Z}); "
           f"1 % brighter: mean z^2 {np.mean(biased**2):.2f}; image means {a.mean():.5f} vs {b.mean():.5f}")
     assert np.mean(z**2) <= MAX_MEAN_Z2 and np.abs(z).max() <= MAX_ABS_Z

@@ -18,7 +18,7 @@ from render.engine.tiles import MAX_SAMPLES_PER_LAUNCH, TilePlan, peak_bytes, pl
 from render.errors import KeyedError
 from render.seeds import FrameSeeds
 from tests.engine.test_builtin_equivalence import MAX_ABS_Z, MAX_MEAN_Z2
-from tests.helpers import ROOT, engine
+from tests.helpers import ROOT, block_z, engine
 
 W, H, SPP, K, BLOCK = 64, 48, 16, 4, 4
 
@@ -75,16 +75,6 @@ def renders(memory_gb, seed_set, shift_px=0.0):
     return e, [e.radiance([SPP], [s]).astype(np.float64) for s in seeds[seed_set * K:(seed_set + 1) * K]]
 
 
-def block_z(a, b):
-    d = np.mean(a, axis=0) - np.mean(b, axis=0)
-    v = np.var(a, axis=0, ddof=1) / len(a) + np.var(b, axis=0, ddof=1) / len(b)
-    shape = (H // BLOCK, BLOCK, W // BLOCK, BLOCK, 3)
-    ds, vs = d.reshape(shape).sum(axis=(1, 3)), v.reshape(shape).sum(axis=(1, 3))
-    informative = (vs > 0) | (ds != 0)
-    with np.errstate(divide="ignore"):
-        return np.abs(ds[informative]) / np.sqrt(vs[informative])
-
-
 @pytest.fixture(scope="module")
 def one_tile():
     e, images = renders(4.0, 0)
@@ -100,13 +90,13 @@ def tiled_budget():
 def test_tiled_image_agrees_with_one_tile(one_tile):
     e, tiled = renders(tiled_budget(), 1)
     assert (e.spec.tiles.height, e.spec.tiles.count) == (5, 10)
-    z = block_z(tiled, one_tile)
+    z = block_z(tiled, one_tile, BLOCK)
     print(f"tiled vs one tile: mean z^2 {np.mean(z**2):.3f}, max |z| {z.max():.2f} over {z.size} block-channels")
     assert np.mean(z**2) <= MAX_MEAN_Z2 and z.max() <= MAX_ABS_Z
 
 
 def test_a_misplaced_tile_is_detected(one_tile):
     _, shifted = renders(tiled_budget(), 1, shift_px=1.0)
-    z = block_z(shifted, one_tile)
+    z = block_z(shifted, one_tile, BLOCK)
     print(f"tiles one pixel off: mean z^2 {np.mean(z**2):.3f}, max |z| {z.max():.2f}")
     assert not (np.mean(z**2) <= MAX_MEAN_Z2 and z.max() <= MAX_ABS_Z)

@@ -37,7 +37,7 @@ import pytest
 
 from render.config import validate_frame
 from render.engine.setup import start
-from tests.helpers import ROOT, engine
+from tests.helpers import ROOT, block_z, engine
 
 XML = ROOT / "tests" / "data" / "two_spheres.xml"
 WIDTH, HEIGHT = 64, 48
@@ -150,28 +150,18 @@ def mitsuba_own_load(drop_point_light=False):
     return [np.asarray(mi.render(scene, spp=SPP, seed=s), np.float64) for s in SEEDS[RENDERS:2 * RENDERS]]
 
 
-def block_z(a, b):
-    d = np.mean(a, 0) - np.mean(b, 0)
-    v = np.var(a, 0, ddof=1) / len(a) + np.var(b, 0, ddof=1) / len(b)
-    shape = (HEIGHT // BLOCK, BLOCK, WIDTH // BLOCK, BLOCK, 3)
-    ds, vs = d.reshape(shape).sum(axis=(1, 3)), v.reshape(shape).sum(axis=(1, 3))
-    keep = (vs > 0) | (ds != 0)
-    with np.errstate(divide="ignore"):
-        return np.abs(ds[keep]) / np.sqrt(vs[keep])
-
-
 @pytest.fixture(scope="module")
 def ours(renderer):
     return [renderer.radiance([SPP], [s]).astype(np.float64) for s in SEEDS[:RENDERS]]
 
 
 def test_beauty_equals_mitsubas_own_loading(ours):
-    z = block_z(ours, mitsuba_own_load())
+    z = block_z(ours, mitsuba_own_load(), BLOCK)
     print(f"vs Mitsuba's own loading: mean z^2 {np.mean(z**2):.3f} (limit {MAX_MEAN_Z2}), max |z| {z.max():.2f} (limit {MAX_ABS_Z})")
     assert np.mean(z**2) <= MAX_MEAN_Z2 and z.max() <= MAX_ABS_Z, (np.mean(z**2), z.max())
 
 
 def test_comparison_would_notice_a_lost_light(ours):
-    z = block_z(ours, mitsuba_own_load(drop_point_light=True))
+    z = block_z(ours, mitsuba_own_load(drop_point_light=True), BLOCK)
     print(f"light dropped: mean z^2 {np.mean(z**2):.3f}, max |z| {z.max():.2f} (must exceed {MAX_MEAN_Z2} or {MAX_ABS_Z})")
     assert np.mean(z**2) > MAX_MEAN_Z2 or z.max() > MAX_ABS_Z

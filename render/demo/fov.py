@@ -100,8 +100,7 @@ def _ruler_edges(scene, name: str, key: str) -> tuple[list, list]:
     tex = getattr(mat, "color", None)
     if obj.shape != "rectangle" or getattr(tex, "type", None) != "checkerboard":
         return [], [f"{key}: {name!r} must be a rectangle with a checkerboard colour (the ruler's squares)"]
-    s = obj.scale_vector()
-    w, h = obj.size[0] * s[0], obj.size[1] * s[1]
+    w, h = obj.rectangle_size_m()
     sq = tex.square_m
     n = w / sq
     if abs(n - round(n)) > 1e-6 or round(n) < 2:

@@ -91,9 +91,9 @@ def _bsdf(mat, extent):
 
 def _object_extent(obj):
     """Width and height (metres) that the shape's uv square spans."""
-    s = obj.scale_vector()
     if obj.shape == "rectangle":
-        return obj.size[0] * s[0], obj.size[1] * s[1]
+        return obj.rectangle_size_m()
+    s = obj.scale_vector()
     if obj.shape in ("sphere", "cylinder"):  # uv wraps the circumference and the height
         r = obj.radius * s[0]
         return 2 * np.pi * r, (np.pi * r if obj.shape == "sphere" else obj.length * s[2])

@@ -154,6 +154,21 @@ def _remove_frame_files(out: Path, record: dict) -> None:
             pass
 
 
+def _refuse_bad_xml(plan: DatasetPlan) -> None:
+    """Load a Mitsuba XML scene once here, as ``render check`` does, before anything is written.
+
+    Only Mitsuba can judge an XML file's plugins, meshes and includes; left
+    to the workers, a file it refuses fails every frame (exit 1, a folder
+    of failures) instead of being refused as bad input (exit 2, nothing
+    written). A dataset cannot vary the file, so frame 0 speaks for all.
+    """
+    loaded = plan.frame(0)[1]
+    if loaded.xml is not None:
+        from ..frame import open_engine
+
+        open_engine(loaded.rig[0].loaded if loaded.rig else loaded)
+
+
 def run_dataset(config: str | Path, out: Path | None, workers: int = 1, scheduler: str | None = None, overwrite: bool = False, quiet: bool = False,
                 recycle_after: int = RECYCLE_AFTER_FRAMES, retries: int = RETRIES, plan: DatasetPlan | None = None) -> Summary:
     """Render (the missing frames of) the dataset of ``config`` into ``out``.
@@ -192,6 +207,7 @@ def run_dataset(config: str | Path, out: Path | None, workers: int = 1, schedule
     out = Path(out) if out is not None else Path("outputs") / plan.name
     folder = DatasetFolder(out)
     folder.check(plan, overwrite)
+    _refuse_bad_xml(plan)
     executor = make_executor(workers, scheduler, recycle_after)
     new_folder = not out.exists()
     try:

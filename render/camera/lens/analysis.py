@@ -267,4 +267,25 @@ def report(system: LensSystem, coatings: str = "none") -> dict:
         # null where no ray passes (beyond a fisheye's image circle): JSON has no NaN
         "transmission": [[float(f), None if math.isnan(t) else float(t)] for f, t in transmission_curve(system, films)],
         "t_stop": system.f_number / math.sqrt(tau),
+        "ghosts": ghost_report(system, films),
     }
+
+
+#: ghosts listed by ``render lens`` (the brightest)
+GHOST_REPORT = 10
+
+
+def ghost_report(system: LensSystem, films) -> list[dict]:
+    """The brightest ghosts of a distant point (paraxial, d line; :func:`render.camera.lens.ghosts.ghost_table`).
+
+    ``surfaces`` numbered from 1 (the first surface), as the refusals number
+    them; ``energy``: the fraction of the light entering the pupil the ghost
+    carries (normal incidence); ``focus_mm``: where it focuses, from the
+    sensor; ``spot_diameter_mm``: its disk on the sensor on the axis;
+    ``height_ratio``: its centre over the image's height (negative: across the axis).
+    """
+    from .ghosts import ghost_table
+
+    return [{"surfaces": [g.pair[0] + 1, g.pair[1] + 1], "energy": g.energy, "focus_mm": None if math.isinf(g.focus_mm) else g.focus_mm,
+             "spot_diameter_mm": g.spot_diameter_mm, "height_ratio": g.height_ratio}
+            for g in ghost_table(system, films)[:GHOST_REPORT]]

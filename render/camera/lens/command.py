@@ -29,6 +29,8 @@ from .trace import trace
 DEFAULT_SENSOR_MM = (36.0, 24.0)
 #: pixels across the long side of that sensor (only the fields and the drawings use them)
 REPORT_WIDTH_PX = 600
+#: ghosts the text report lists (the JSON has analysis.GHOST_REPORT)
+GHOST_LINES = 5
 
 
 def design_f_number(prescription) -> float:
@@ -78,6 +80,13 @@ def text_report(numbers: dict) -> str:
         f"  on-axis irradiance per radiance: traced {e['traced']:.5f} sr;  camera equation pi/(4 Nw^2) {e['camera_equation']:.5f} sr;  "
         f"thin-lens geometry pi/(1 + 4 Nw^2) {e['thin_lens_geometry']:.5f} sr",
     ]
+    ghosts = numbers.get("ghosts") or []
+    if ghosts:
+        lines.append("  brightest ghosts of a distant point (paraxial, d line; surfaces from 1; energy at normal incidence):")
+        for g in ghosts[:GHOST_LINES]:
+            focus = "afocal" if g["focus_mm"] is None else f"focus {g['focus_mm']:+.1f} mm from the sensor"
+            lines.append(f"    surfaces {g['surfaces'][0]:>2} and {g['surfaces'][1]:>2}: energy {g['energy']:.2e}, disk {g['spot_diameter_mm']:.2f} mm, "
+                         f"{focus}, at {g['height_ratio']:+.2f} x the image height")
     return "\n".join(line for line in lines if line)
 
 

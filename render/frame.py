@@ -239,6 +239,10 @@ class FramePipeline:
             sampling = {"spp_used": sum(passes), "passes": passes, "pass_seeds": seeds.mitsuba(len(passes)),
                         "mc_noise_ratio_achieved": None, "mc_coverage_achieved": None}
         timings["render"] = time.perf_counter() - t0
+        if cam.ghost_rays:  # point lights' images and ghosts through the lens: a pass of its own (docs/lenses.md)
+            t0 = time.perf_counter()
+            radiance = radiance + engine.ghosts(seeds.ghost_rng())
+            timings["ghosts"] = time.perf_counter() - t0
         t0 = time.perf_counter()
         gt = engine.ground_truth(albedo=cfg.outputs.denoise)  # the albedo only as the denoiser's guide
         board_block = board_labels(loaded.scene, cam, engine) if loaded.scene is not None else None

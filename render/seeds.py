@@ -54,6 +54,10 @@ class FrameSeeds:
         entropy = [self.seed, self.frame_index]
         return np.random.default_rng(np.random.SeedSequence(entropy, spawn_key=(2, zlib.crc32(key.encode("utf-8")))))
 
+    def ghost_rng(self) -> np.random.Generator:
+        """The Generator of the ghost pass's ray jitter in this frame (child 3 of the frame's sequence)."""
+        return np.random.default_rng(np.random.SeedSequence([self.seed, self.frame_index], spawn_key=(3,)))
+
     def noise_rng(self) -> np.random.Generator:
         """A fresh Generator for the temporal sensor noise of this frame."""
         return np.random.default_rng(self._noise_ss)

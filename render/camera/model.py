@@ -102,6 +102,8 @@ class CameraModel:
     lens_fit: Any = None
     #: model = "lens": per surface, None or its thin films (render.camera.lens.coatings.surface_films)
     lens_films: Any = None
+    #: model = "lens": rays per point light and path of the ghost pass (render.engine.ghosts); 0: no ghost pass
+    ghost_rays: int = 0
 
     @property
     def fx(self) -> float:
@@ -273,7 +275,8 @@ def _diffraction_only(cam):
         if lens.diffraction:
             raise KeyedError("camera.lens.diffraction", "an equirectangular camera has no aperture to diffract at (a 360 camera stitches the images of several lenses)")
         raise KeyedError("camera.lens", f"only the thin_lens model has a lens (model is {cam.model!r})")
-    given = [key for key in ("f_number", "focus_distance_m", "focal_length_mm", "prescription", "coatings", "fresnel") if getattr(lens, key) is not None]
+    given = [key for key in ("f_number", "focus_distance_m", "focal_length_mm", "prescription", "coatings", "fresnel", "ghosts", "ghost_rays")
+             if getattr(lens, key) is not None]
     if given:
         raise KeyedError("camera.lens", f"a {cam.model} camera's [camera.lens] holds only diffraction, not {', '.join(given)} (only the thin_lens "
                          "and lens models have a lens): its f-number is sensor.f_number, for the camera equation and diffraction alike")
@@ -290,7 +293,7 @@ def _lens(cam):
     for key in ("f_number", "focus_distance_m"):
         if getattr(cam.lens, key) is None:
             raise KeyedError(f"camera.lens.{key}", "required for a thin lens")
-    for key in ("prescription", "coatings", "fresnel"):
+    for key in ("prescription", "coatings", "fresnel", "ghosts", "ghost_rays"):
         if getattr(cam.lens, key) is not None:
             raise KeyedError(f"camera.lens.{key}", f'{"a prescription" if key == "prescription" else key} is for model = "lens" (model is \'thin_lens\')')
     f_mm = cam.lens.focal_length_mm
@@ -510,6 +513,7 @@ def _real_lens_camera(cfg) -> CameraModel:
         raise KeyedError("camera.lens.focal_length_mm", "a real lens's focal length comes from its prescription")
     if lens.fresnel is False and lens.coatings is not None:
         raise KeyedError("camera.lens.coatings", "has no effect with camera.lens.fresnel = false (no surface reflects)")
+    ghost_rays = _ghost_rays(cfg)
     pitch_mm = _pixel_pitch_m(cam, cfg.sensor, "required for model = 'lens' (or give [sensor] pixel_pitch_um)") * 1e3
     system = LensSystem.build(read_prescription(lens.prescription), lens.f_number, lens.focus_distance_m, pitch_mm,
                               cam.width, cam.height, cam.cx, cam.cy)
@@ -524,8 +528,28 @@ def _real_lens_camera(cfg) -> CameraModel:
         model="lens", width=cam.width, height=cam.height, K=fit.K, dist=fit.dist, R=R, t=t,
         focal_length_m=system.first_order.efl_mm * 1e-3, f_number=float(lens.f_number), focus_distance_m=float(lens.focus_distance_m),
         pixel_pitch_m=pitch_mm * 1e-3, intrinsics="lens", linear_velocity_mps=lin, angular_velocity_radps=ang,
-        lens_system=system, lens_fit=fit, lens_films=films,
+        lens_system=system, lens_fit=fit, lens_films=films, ghost_rays=ghost_rays,
     )
+
+
+#: rays per point light and path of the ghost pass when camera.lens.ghost_rays does not say
+DEFAULT_GHOST_RAYS = 1 << 18
+
+
+def _ghost_rays(cfg) -> int:
+    """``camera.lens.ghosts`` and ``ghost_rays`` of a real lens: the ghost pass's rays per light and path (0: off)."""
+    lens = cfg.camera.lens
+    if not lens.ghosts:
+        if lens.ghost_rays is not None:
+            raise KeyedError("camera.lens.ghost_rays", "has no effect without camera.lens.ghosts = true")
+        return 0
+    if lens.fresnel is False:
+        raise KeyedError("camera.lens.ghosts", "needs Fresnel reflection (camera.lens.fresnel = false: no surface reflects)")
+    if cfg.render.variant == "llvm_ad_spectral":
+        raise KeyedError("camera.lens.ghosts", "the ghost pass renders in the RGB variants only (render.variant = \"llvm_ad_rgb\")")
+    if str(cfg.scene.file).lower().endswith(".xml"):
+        raise KeyedError("camera.lens.ghosts", "the ghost pass takes its point lights from a scene description (.toml), not a Mitsuba XML scene")
+    return int(lens.ghost_rays or DEFAULT_GHOST_RAYS)
 
 
 def _fisheye(cam, K):

@@ -133,6 +133,8 @@ class Engine:
         self._loaded_scene = loaded.scene  # object poses at load time, for set_objects
         self._object_params = None  # mi.traverse(scene), made by the first set_objects
         self._mesh_at_load = {}  # instance id -> (vertices, normals) of a mesh at its load-time pose
+        self._intensity = {}  # light index -> intensity set by set_emission (the ghost pass's lights)
+        self._ghost_pass = None
 
     # ------------------------------------------------------------ loading
     def _instance_table(self):
@@ -268,6 +270,7 @@ class Engine:
             params[f"{shape_key(iid)}.emitter.radiance.value"] = mi.Color3f(*[float(c) for c in rgb])
         for index, rgb in intensity.items():
             params[f"light{index}.intensity.value"] = mi.Color3f(*[float(c) for c in rgb])
+            self._intensity[index] = np.asarray(rgb, float)
         params.update()
 
     def _pose_mesh(self, params, key, iid, relative):
@@ -388,6 +391,28 @@ class Engine:
         mean = total / passes
         var = np.maximum(squares / passes - mean * mean, 0.0) * passes / (passes - 1)
         return mean.astype(np.float32), np.sqrt(var / passes).astype(np.float32)
+
+    def ghosts(self, rng: np.random.Generator, pairs=None, direct: bool = True, rays: int | None = None) -> np.ndarray:
+        """The ghost pass of the current camera (:mod:`render.engine.ghosts`), (H, W, 3) float32, to add to :meth:`radiance`.
+
+        Parameters
+        ----------
+        rng : numpy.random.Generator
+            The rays' jitter (:meth:`render.seeds.FrameSeeds.ghost_rng`).
+        pairs : sequence of (int, int), optional
+            Ghost surface pairs (default every pair above the cut-off).
+        direct : bool
+            Also the point lights' own image through the lens.
+        rays : int, optional
+            Per light and path (default the camera's ``ghost_rays``).
+        """
+        from .ghosts import GhostPass, point_lights
+
+        if self._ghost_pass is None:
+            self._ghost_pass = GhostPass(self.scene)
+        cam = self.camera
+        lights = point_lights(self._loaded_scene, self._intensity)
+        return self._ghost_pass.image(cam, lights, rng, rays or cam.ghost_rays, pairs, direct)
 
     def ground_truth(self, albedo: bool = False) -> dict:
         """Exact labels at the pixel centres, from the chief rays (lens centre).

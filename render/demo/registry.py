@@ -22,6 +22,7 @@ DEMOS = {
     "noise": "noise",
     "aberrations": "aberrations",
     "events": "events",
+    "flare": "flare",
 }
 
 

@@ -55,12 +55,6 @@ def point_lights(scene_description, intensity_overrides: dict | None = None) -> 
     return out
 
 
-def _lens_point(camera, world) -> tuple[float, float, float]:
-    """Lens coordinates (mm) of a world point: camera frame (OpenCV, m) then ``(x, -y, z_EP - z)`` in mm."""
-    c = np.asarray(camera.R, float) @ np.asarray(world, float) + np.asarray(camera.t, float).ravel()
-    return float(c[0] * 1e3), float(-c[1] * 1e3), float(camera.lens_system.entrance_pupil_z_mm - c[2] * 1e3)
-
-
 class GhostPass:
     """The ghost pass of a loaded scene (:mod:`render.engine.ghosts`).
 
@@ -112,7 +106,7 @@ class GhostPass:
         R = [[_opaque(v) for v in row] for row in np.asarray(camera.R, float)]
         t = [_opaque(v) for v in np.asarray(camera.t, float).ravel()]
         for position, intensity in lights:
-            light = _lens_point(camera, position)
+            light = G.lens_point(camera, position)
             if light[2] >= 0.0:  # behind the first vertex: no light enters the front of the lens
                 continue
             for path in paths:

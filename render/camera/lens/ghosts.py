@@ -168,6 +168,16 @@ def to_plane(p, d, z_mm):
     return p[0] + t * d[0], p[1] + t * d[1], d[2] > 0.0
 
 
+def lens_point(camera, world) -> tuple[float, float, float]:
+    """Lens coordinates (mm) of a world point (m) seen by a ``model = "lens"`` camera.
+
+    The camera frame (OpenCV, ``X_c = R X_w + t``, metres, origin at the
+    entrance pupil) to the lens's: ``(x, -y, z_EP - z)`` in millimetres.
+    """
+    c = np.asarray(camera.R, float) @ np.asarray(world, float) + np.asarray(camera.t, float).ravel()
+    return float(c[0] * 1e3), float(-c[1] * 1e3), float(camera.lens_system.entrance_pupil_z_mm - c[2] * 1e3)
+
+
 def start_plane_mm(system) -> float:
     """A plane in front of the first surface (``z``, mm) where rays from a source start: 1 mm before its most forward point.
 
@@ -385,6 +395,33 @@ def paraxial_ghost(system, films, pair, wavelength_nm: float | None = None) -> P
     ghost = A * chief + B
     return ParaxialGhost(pair=tuple(pair), matrix=M, focus_mm=float(focus), height_ratio=float(ghost / image) if image else math.nan,
                          spot_diameter_mm=float(2.0 * abs(A) * radius), energy=normal_incidence_energy(system, films, pair, wl))
+
+
+def paraxial_centre_mm(system, pair, light_mm, grid: int = 201, wavelength_nm: float | None = None) -> tuple[float, float] | None:
+    """Where the paraxial ghost of a point source is centred on the sensor (mm, lens coordinates), vignetting included.
+
+    The rays from the source over a ``grid`` x ``grid`` set of points of the
+    first vertex plane, traced paraxially along the path
+    (:func:`paraxial_matrices`); those whose height at every surface met is
+    inside its clear aperture form the beam, and the ghost's centre is the
+    mean of where they land, weighted by their solid angle. ``None`` when no
+    ray passes.
+    """
+    crossings, M = paraxial_matrices(system, pair, wavelength_nm)
+    reach = system.surfaces[0].semi_diameter_mm * 1.3
+    g = np.linspace(-reach, reach, grid)
+    X, Y = np.meshgrid(g, g, indexing="ij")
+    lx, ly, lz = light_mm
+    ux, uy = (X - lx) / -lz, (Y - ly) / -lz
+    ok = np.ones(X.shape, bool)
+    for step, m in crossings:
+        hx, hy = m[0, 0] * X + m[0, 1] * ux, m[0, 0] * Y + m[0, 1] * uy
+        ok &= hx * hx + hy * hy <= system.surfaces[step.surface].semi_diameter_mm ** 2
+    if not ok.any():
+        return None
+    w = np.where(ok, -lz / ((X - lx) ** 2 + (Y - ly) ** 2 + lz * lz) ** 1.5, 0.0)
+    sx, sy = M[0, 0] * X + M[0, 1] * ux, M[0, 0] * Y + M[0, 1] * uy
+    return float((w * sx).sum() / w.sum()), float((w * sy).sum() / w.sum())
 
 
 def normal_incidence_energy(system, films, pair, wavelength_nm: float) -> float:

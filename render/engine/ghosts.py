@@ -20,8 +20,11 @@ to the path-traced radiance before the sensor stage.
 
 RGB variants only: the geometry at the d line (as the camera kernel's), the
 films' phase at the three channels' wavelengths (a coated lens's ghosts take
-a colour). Each path is one small kernel, its numbers ``dr.opaque``: a new
-light position, pose, f-number or focus never recompiles.
+a colour). One kernel traces every path of a light: ray ``r`` follows path
+``r // rays``, whose surfaces, indices and films it gathers step by step
+from tables (:class:`PathTables`); the numbers are data, so a new light
+position, pose, f-number, focus or choice of pairs never recompiles (one
+kernel per lens structure and number of channels).
 """
 
 from __future__ import annotations
@@ -33,8 +36,9 @@ import mitsuba as mi
 import numpy as np
 
 from ..camera.lens import ghosts as G
+from ..camera.lens.fresnel import reflectance
 from ..camera.lens.system import D_LINE_NM
-from ..camera.lens.trace import TraceSurface
+from ..camera.lens.trace import TraceSurface, _dot, intersect, refract
 from ..sensor.channels import RGB_WAVELENGTHS_NM
 from .camera import DRJIT, _opaque
 
@@ -53,6 +57,68 @@ def point_lights(scene_description, intensity_overrides: dict | None = None) -> 
             rgb = overrides.get(index, light.intensity)
             out.append((np.asarray(light.position, float), np.broadcast_to(np.asarray(rgb, float), (3,)).copy()))
     return out
+
+
+class PathTables:
+    """The surfaces every path meets, step by step, as flat Dr.Jit arrays (row ``path * steps + step``).
+
+    Attributes
+    ----------
+    paths, steps : int
+        How many paths, and the number of surfaces of the lens's longest
+        possible path (shorter ones are padded with steps that are not ``live``).
+    box : tuple of 4 mi.Float
+        Per path, its beam's box on the first vertex plane.
+    z, c, conic, semi : mi.Float
+        The surface of each step (vertex, curvature, conic, clear aperture).
+    aspheric : tuple of mi.Float
+        Its polynomial terms, padded with zeros to the lens's most.
+    n1, n2 : mi.Float
+        Indices before and after it in the order the light meets them (d line).
+    reflects, refracts, fresnel, live : mi.Float
+        1 or 0: the ray reflects there; it refracts there; the surface has
+        Fresnel films (else it transmits 1); the step belongs to the path.
+    layers : tuple of (mi.Float, mi.Float)
+        Index and thickness (nm) of each film in the order the light meets
+        them, padded with index-1, zero-thickness films (which change nothing).
+    """
+
+    def __init__(self, **fields):
+        self.__dict__.update(fields)
+
+    @classmethod
+    def of(cls, system, films, paths, boxes, indices) -> "PathTables":
+        steps_of = [G.path_steps(len(system.surfaces), path) for path in paths]
+        # the longest path a lens of N surfaces has (pair (0, N - 1): 3 N - 2 surfaces), whichever paths are traced:
+        # the kernel's structure then depends on the lens alone, and any choice of pairs reuses it
+        steps = max(3 * len(system.surfaces) - 2, max(len(s) for s in steps_of))
+        n_asph = max((len(s.aspheric) for s in system.surfaces), default=0)
+        n_layers = max((len(f) for f in films if f), default=0)
+        rows = len(paths) * steps
+        cols = {name: np.zeros(rows) for name in ("z", "c", "conic", "semi", "n1", "n2", "reflects", "refracts", "fresnel", "live")}
+        asph = np.zeros((n_asph, rows))
+        layer_n, layer_d = np.ones((n_layers, rows)), np.zeros((n_layers, rows))
+        for p, path_steps in enumerate(steps_of):
+            for k, step in enumerate(path_steps):
+                row = p * steps + k
+                s = system.surfaces[step.surface]
+                n1, n2, layers = G.sides(step, indices, films)
+                values = {"z": s.z_mm, "c": s.curvature_per_mm, "conic": s.conic, "semi": s.semi_diameter_mm, "n1": n1, "n2": n2,
+                          "reflects": float(step.reflect), "refracts": float(system.refracting[step.surface] and not step.reflect),
+                          "fresnel": float(layers is not None), "live": 1.0}
+                for name, value in values.items():
+                    cols[name][row] = value
+                asph[:len(s.aspheric), row] = s.aspheric
+                for j, (n_j, d_j) in enumerate(layers or ()):
+                    layer_n[j, row], layer_d[j, row] = n_j, d_j
+        box = np.asarray(boxes, float)
+
+        def arr(a):
+            return mi.Float(np.ascontiguousarray(a, np.float64))
+
+        return cls(paths=len(paths), steps=steps, box=tuple(arr(box[:, i]) for i in range(4)),
+                   aspheric=tuple(arr(a) for a in asph), layers=tuple((arr(a), arr(b)) for a, b in zip(layer_n, layer_d)),
+                   **{name: arr(a) for name, a in cols.items()})
 
 
 class GhostPass:
@@ -95,11 +161,6 @@ class GhostPass:
         wavelengths = tuple(RGB_WAVELENGTHS_NM) if coated else (RGB_WAVELENGTHS_NM[1],)
         side = max(int(math.isqrt(int(rays))), 1)
         indices_d = system.indices(D_LINE_NM)
-        # the lens as opaque numbers (the structure of a path is its code; the numbers are data)
-        surfaces = [TraceSurface(_opaque(s.z_mm), _opaque(s.curvature_per_mm), _opaque(s.conic), tuple(_opaque(a) for a in s.aspheric),
-                                 _opaque(s.semi_diameter_mm)) for s in system.surfaces]
-        indices = [1.0] + [_opaque(n) for n in indices_d[1:]]
-        dfilms = [None if f is None else tuple((_opaque(n), _opaque(d)) for n, d in f) for f in films]
         pitch = system.pixel_pitch_mm
         # a ray's power (W) over its pixel's area (m^2), in the image's units
         to_value = system.radiance_scale / (pitch * 1e-3) ** 2
@@ -109,33 +170,65 @@ class GhostPass:
             light = G.lens_point(camera, position)
             if light[2] >= 0.0:  # behind the first vertex: no light enters the front of the lens
                 continue
-            for path in paths:
-                box = G.beam_box(system, films, light, path, indices_d)
-                if box is None:
-                    continue
-                seed = int(rng.integers(0, 2 ** 63))
-                channels = self._path(light, box, path, side, seed, surfaces, indices, dfilms, system, wavelengths, R, t, W, H)
-                per_ray = (box[1] - box[0]) * (box[3] - box[2]) / (side * side) * to_value
-                for c in range(3):
-                    plane = channels[c if len(channels) == 3 else 0]
-                    out[..., c] += plane.reshape(H, W) * per_ray * float(intensity[c])
+            kept = [(path, box) for path in paths if (box := G.beam_box(system, films, light, path, indices_d)) is not None]
+            if not kept:
+                continue
+            tables = PathTables.of(system, films, [path for path, _ in kept], [box for _, box in kept], indices_d)
+            seed = int(rng.integers(0, 2 ** 63))
+            channels = self._trace(light, tables, side, seed, system, wavelengths, R, t, W, H)
+            for c in range(3):
+                out[..., c] += channels[c if len(channels) == 3 else 0].reshape(H, W) * to_value * float(intensity[c])
         return out.astype(np.float32)
 
-    def _path(self, light, box, path, side, seed, surfaces, indices, films, system, wavelengths, R, t, W, H):
-        """One path's rays: the Fresnel-weighted solid angle per unit area landing in each pixel, per wavelength (numpy planes)."""
+    def _trace(self, light, tables, side, seed, system, wavelengths, R, t, W, H):
+        """Every path's rays in one kernel: the Fresnel-weighted solid angle landing in each pixel, per wavelength (numpy planes).
+
+        Ray ``r`` follows path ``r // side^2``; at step ``k`` it meets the
+        surface of the path's table row ``k`` (gathered: the numbers are
+        data, so the one kernel serves every pair, pose and setting); steps
+        beyond its path's length leave it as it is.
+        """
         n = side * side
-        rng = mi.PCG32(n, initstate=dr.opaque(mi.UInt64, seed))
-        k = dr.arange(mi.UInt32, n)
-        x0, x1, y0, y1 = (_opaque(v) for v in box)
+        count = n * tables.paths
+        rng = mi.PCG32(count, initstate=dr.opaque(mi.UInt64, seed))
+        r = dr.arange(mi.UInt32, count)
+        path, k = r // n, r % n
+
+        def at(table, row=None):
+            return dr.gather(mi.Float, table, path if row is None else path * tables.steps + row)
+
+        x0, x1, y0, y1 = (at(b) for b in tables.box)
         gx = (mi.Float(k % side) + rng.next_float32()) / side
         gy = (mi.Float(k // side) + rng.next_float32()) / side
         qx, qy = x0 + (x1 - x0) * gx, y0 + (y1 - y0) * gy
         lx, ly, lz = (_opaque(v) for v in light)
         p, d, per_area = G.source_rays((lx, ly, lz), qx, qy, _opaque(G.start_plane_mm(system)), DRJIT)
-        steps = G.path_steps(len(surfaces), path)
-        p, d, ok, weights = G.trace_path(p, d, steps, surfaces, indices, system.refracting, films, wavelengths, DRJIT)
-        sensor_z = _opaque(system.sensor_z_mm)
-        x, y, ahead = G.to_plane(p, d, sensor_z)
+        ok = mi.Bool(True)
+        weights = [mi.Float(1.0) for _ in wavelengths]
+        for step in range(tables.steps):
+            surf = TraceSurface(at(tables.z, step), at(tables.c, step), at(tables.conic, step),
+                                tuple(at(a, step) for a in tables.aspheric), at(tables.semi, step))
+            live = at(tables.live, step) > 0.5
+            reflects = at(tables.reflects, step) > 0.5
+            refracts = at(tables.refracts, step) > 0.5
+            fresnel = at(tables.fresnel, step) > 0.5
+            n1, n2 = at(tables.n1, step), at(tables.n2, step)
+            layers = tuple((at(ln, step), at(ld, step)) for ln, ld in tables.layers)
+            hit_p, normal, hit = intersect(surf, p, d, DRJIT)
+            cos_i = _dot(normal, d)
+            cos_i = dr.select(cos_i < 0.0, -cos_i, cos_i)
+            bent, through = refract(d, normal, n1, n2, DRJIT)
+            c = _dot(d, normal)
+            mirrored = tuple(d[a] - 2.0 * c * normal[a] for a in range(3))
+            new_d = tuple(dr.select(reflects, m, dr.select(refracts, b, d_)) for m, b, d_ in zip(mirrored, bent, d))
+            for w_index, wl in enumerate(wavelengths):
+                r_ = reflectance(cos_i, n1, n2, layers, wl, DRJIT)[2]
+                factor = dr.select(reflects, r_, dr.select(refracts & fresnel, 1.0 - r_, 1.0))
+                weights[w_index] = dr.select(live, weights[w_index] * factor, weights[w_index])
+            ok = ok & (~live | (hit & (~refracts | through)))
+            p = tuple(dr.select(live, a, b) for a, b in zip(hit_p, p))
+            d = tuple(dr.select(live, a, b) for a, b in zip(new_d, d))
+        x, y, ahead = G.to_plane(p, d, _opaque(system.sensor_z_mm))
         u = _opaque(system.cx) - x / _opaque(system.pixel_pitch_mm)
         v = _opaque(system.cy) + y / _opaque(system.pixel_pitch_mm)
         iu, iv = dr.floor(u + 0.5), dr.floor(v + 0.5)
@@ -147,10 +240,12 @@ class GhostPass:
         ray.maxt = 1.0 - 1e-4
         visible = ~self.scene.ray_test(ray, inside)
         index = mi.UInt32(dr.select(inside, iv, 0.0)) * W + mi.UInt32(dr.select(inside, iu, 0.0))
+        # each ray stands for its box's area over the rays of its path
+        share = per_area * (x1 - x0) * (y1 - y0) / n
         planes = []
         for w in weights:
             target = dr.zeros(mi.Float, W * H)
-            dr.scatter_reduce(dr.ReduceOp.Add, target, per_area * w, index, inside & visible)
+            dr.scatter_reduce(dr.ReduceOp.Add, target, share * w, index, inside & visible)
             planes.append(target)
         dr.eval(*planes)
         return [np.asarray(plane, np.float64) for plane in planes]

@@ -78,7 +78,7 @@ def pair_reflectance(system, films, pair, wavelength_nm: float | None = None) ->
     out = 1.0
     for step in path_steps(len(system.surfaces), pair):
         if step.reflect:
-            n1, n2, layers = _sides(step, indices, films)
+            n1, n2, layers = sides(step, indices, films)
             out *= float(reflectance(1.0, n1, n2, layers or (), wl)[2])
     return out
 
@@ -99,7 +99,7 @@ def path_steps(n_surfaces: int, pair: tuple[int, int] | None) -> list[Step]:
             + [Step(i, -1, True)] + [Step(k, +1) for k in range(i + 1, n_surfaces)])
 
 
-def _sides(step: Step, indices, films):
+def sides(step: Step, indices, films):
     """Indices before and after the surface in the order the light meets them, and the films in that order."""
     k = step.surface
     if step.direction > 0:
@@ -148,7 +148,7 @@ def trace_path(p, d, steps: Sequence[Step], surfaces, indices, refracting, films
     for step in steps:
         p, normal, hit = intersect(surfaces[step.surface], p, d, xp)
         ok = ok & hit
-        n1, n2, layers = _sides(step, indices, films)
+        n1, n2, layers = sides(step, indices, films)
         cos_i = _dot(normal, d)
         cos_i = xp.select(cos_i < 0.0, -cos_i, cos_i)
         if step.reflect:
@@ -429,7 +429,7 @@ def normal_incidence_energy(system, films, pair, wavelength_nm: float) -> float:
     indices = system.indices(wavelength_nm)
     w = 1.0
     for step in path_steps(len(system.surfaces), pair):
-        n1, n2, layers = _sides(step, indices, films)
+        n1, n2, layers = sides(step, indices, films)
         if step.reflect:
             w *= float(reflectance(1.0, n1, n2, layers or (), wavelength_nm)[2])
         elif system.refracting[step.surface] and layers is not None:

@@ -275,6 +275,9 @@ class FramePipeline:
             "scene": {"file": cfg.scene.file, "objects": engine.object_names,
                       **({"camera_from_scene": True} if cfg.camera.from_scene else {})},
         }
+        if cam.ghost_rays:  # docs/lenses.md, "Ghosts and flare"
+            meta["render"]["ghosts"] = {"rays_per_path": cam.ghost_rays, "point_lights": engine.ghost_light_count(),
+                                        "seconds": timings["ghosts"]}
         if board_block is not None:
             meta["boards"] = board_block
         if object_block is not None:

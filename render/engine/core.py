@@ -392,6 +392,12 @@ class Engine:
         var = np.maximum(squares / passes - mean * mean, 0.0) * passes / (passes - 1)
         return mean.astype(np.float32), np.sqrt(var / passes).astype(np.float32)
 
+    def ghost_light_count(self) -> int:
+        """How many point lights the ghost pass traces (:func:`render.engine.ghosts.point_lights`)."""
+        from .ghosts import point_lights
+
+        return len(point_lights(self._loaded_scene))
+
     def ghosts(self, rng: np.random.Generator, pairs=None, direct: bool = True, rays: int | None = None) -> np.ndarray:
         """The ghost pass of the current camera (:mod:`render.engine.ghosts`), (H, W, 3) float32, to add to :meth:`radiance`.
 

@@ -98,7 +98,10 @@ def test_a_frame_with_ghosts_is_the_frame_without_plus_the_pass(tmp_path):
     (tmp_path / "singlet.json").write_text(SINGLET)
     lens = {"prescription": str(tmp_path / "singlet.json")}
     on = load_config(config(tmp_path, ghosts=True, ghost_rays=4096, **lens))
-    with_ghosts = render_frame(on).radiance
+    frame = render_frame(on)
+    with_ghosts = frame.radiance
+    record = frame.metadata["render"]["ghosts"]
+    assert record["rays_per_path"] == 4096 and record["point_lights"] == 1
     without = render_frame(load_config(config(tmp_path, ghosts=False, **lens))).radiance
     eng = FramePipeline(on).engine
     eng.set_camera(on.camera)
@@ -126,3 +129,19 @@ def test_refusals(tmp_path, lens, variant, message):
 def test_ghost_rays_without_ghosts_is_refused(tmp_path):
     with pytest.raises(ConfigError, match="camera.lens.ghost_rays: has no effect without camera.lens.ghosts = true"):
         load_config(config(tmp_path, ghosts=False, ghost_rays=100))
+
+
+def test_the_pass_takes_the_lights_intensity_as_set_for_the_frame(engine):
+    """A sequence sets a light's intensity per frame (Engine.set_emission): the pass follows it, channel by channel."""
+    from render.engine.ghosts import point_lights
+
+    loaded, eng = engine
+    before = eng.ghosts(np.random.default_rng(2), pairs=[], rays=1 << 12)
+    eng.set_emission({}, {0: [INTENSITY, 2 * INTENSITY, 0.5 * INTENSITY]})
+    try:
+        assert [tuple(rgb) for _, rgb in point_lights(loaded.scene, eng._intensity)] == [(INTENSITY, 2 * INTENSITY, 0.5 * INTENSITY)]
+        after = eng.ghosts(np.random.default_rng(2), pairs=[], rays=1 << 12)
+    finally:
+        eng.set_emission({}, {0: [INTENSITY] * 3})
+    # the same rays (same seed), the weights times the new intensity: float32 sums
+    np.testing.assert_allclose(after.sum(axis=(0, 1)) / before.sum(axis=(0, 1)), [1.0, 2.0, 0.5], rtol=1e-5)

@@ -40,7 +40,6 @@ from ..camera.lens.fresnel import reflectance
 from ..camera.lens.system import D_LINE_NM
 from ..camera.lens.trace import TraceSurface, _dot, intersect, refract
 from ..sensor.channels import RGB_WAVELENGTHS_NM
-from .camera import DRJIT, _opaque
 
 #: rays per light and path unless ``camera.lens.ghost_rays`` says
 DEFAULT_RAYS = 1 << 18
@@ -151,6 +150,8 @@ class GhostPass:
         direct : bool
             Also the direct path: the light's own image through the lens.
         """
+        from .camera import _opaque  # the camera plugin's module needs Mitsuba's variant set: imported when the pass runs
+
         system, films = camera.lens_system, camera.lens_films
         W, H = camera.width, camera.height
         out = np.zeros((H, W, 3))
@@ -188,6 +189,8 @@ class GhostPass:
         data, so the one kernel serves every pair, pose and setting); steps
         beyond its path's length leave it as it is.
         """
+        from .camera import DRJIT, _opaque
+
         n = side * side
         count = n * tables.paths
         rng = mi.PCG32(count, initstate=dr.opaque(mi.UInt64, seed))
@@ -253,6 +256,8 @@ class GhostPass:
     @staticmethod
     def _to_world(lens_point, R, t, system):
         """World point (m) of a lens-coordinate point (mm), as Dr.Jit arrays: ``R^T (X_c - t)``."""
+        from .camera import _opaque
+
         x, y, z = lens_point
         zc = _opaque(system.entrance_pupil_z_mm)
         c = ((x * 1e-3) - t[0], (-y * 1e-3) - t[1], ((zc - z) * 1e-3) - t[2])

@@ -39,10 +39,8 @@ from ..camera.lens import ghosts as G
 from ..camera.lens.fresnel import reflectance
 from ..camera.lens.system import D_LINE_NM
 from ..camera.lens.trace import TraceSurface, _dot, intersect, refract
+from ..camera.model import DEFAULT_GHOST_RAYS
 from ..sensor.channels import RGB_WAVELENGTHS_NM
-
-#: rays per light and path unless ``camera.lens.ghost_rays`` says
-DEFAULT_RAYS = 1 << 18
 
 
 def point_lights(scene_description, intensity_overrides: dict | None = None) -> list[tuple[np.ndarray, np.ndarray]]:
@@ -132,7 +130,7 @@ class GhostPass:
     def __init__(self, scene):
         self.scene = scene
 
-    def image(self, camera, lights, rng: np.random.Generator, rays: int = DEFAULT_RAYS, pairs=None, direct: bool = True) -> np.ndarray:
+    def image(self, camera, lights, rng: np.random.Generator, rays: int = DEFAULT_GHOST_RAYS, pairs=None, direct: bool = True) -> np.ndarray:
         """The pass's image, (H, W, 3) float32 in the rendered image's units.
 
         Parameters

@@ -82,9 +82,21 @@ def test_each_bright_ghost_where_and_as_bright_as_the_paraxial_analysis_says(eng
 
 
 def test_ghosts_off_compile_the_same_kernel(tmp_path):
-    """The ghost pass is a kernel of its own: with ghosts on, off or unsaid the frame's kernel spec is the same."""
+    """The ghost pass is a kernel of its own: with ghosts on, off or unsaid the frame's kernel spec is the same,
+    and a frame with ghosts off launches exactly the kernels (by Dr.Jit's hashes) of one without the key."""
+    import drjit as dr
+
     specs = [KernelSpec.of(load_config(config(tmp_path, ghosts=g))) for g in (None, False, True)]
     assert specs[0] == specs[1] == specs[2]
+    hashes = []
+    for ghosts in (None, False):
+        loaded = load_config(config(tmp_path, ghosts=ghosts))
+        dr.kernel_history_clear()
+        with dr.scoped_set_flag(dr.JitFlag.KernelHistory):
+            render_frame(loaded)
+            history = dr.kernel_history()
+        hashes.append(sorted(str(k["hash"]) for k in history if k.get("type") == dr.KernelType.JIT))
+    assert hashes[0] and hashes[0] == hashes[1]
 
 
 #: a biconvex singlet behind its stop (ISETCam .json): one ghost pair, so the frame test compiles two small kernels, not 37

@@ -47,6 +47,8 @@ from .trace import _dot, intersect, refract
 MIN_PAIR_REFLECTANCE = 1e-7
 #: rays across the coarse grid that finds a path's beam on the first vertex plane
 BOX_GRID = 64
+#: times the search for a beam doubles when the beam reaches its edge
+BOX_WIDENINGS = 4
 
 
 @dataclass(frozen=True)
@@ -226,11 +228,15 @@ def source_rays(light_mm, qx, qy, z_start_mm: float, xp: Arith = NUMPY):
 def beam_box(system, films, light_mm, pair, indices=None, grid: int = BOX_GRID):
     """The box ``(x0, x1, y0, y1)`` on the first vertex plane holding the rays of a point source that get through a path.
 
-    A ``grid`` x ``grid`` set of rays over the first surface's clear aperture
-    (widened by how far its sag lets an oblique ray move) is traced; the box
-    of those that reach the sensor, padded by one cell each way (a convex
-    beam reaches at most one cell beyond the grid points inside it).
-    ``None`` when no ray of the grid gets through.
+    The search starts from the paraxial beam (:func:`paraxial_beam_box`,
+    widened by a quarter and 0.2 mm each way; the first surface's whole
+    clear aperture when the paraxial beam is empty): a ``grid`` x ``grid``
+    set of rays over it is traced, and the box of those that reach the
+    sensor, padded by one cell each way (a convex beam reaches at most one
+    cell beyond the grid points inside it), is the answer unless they touch
+    the search's edge: then the search doubles about its centre and runs
+    again (at most :data:`BOX_WIDENINGS` times), so that no part of the beam
+    is left outside. ``None`` when no ray gets through.
     """
     indices = system.indices() if indices is None else indices
     first = system.surfaces[0]
@@ -238,14 +244,56 @@ def beam_box(system, films, light_mm, pair, indices=None, grid: int = BOX_GRID):
     tan = math.hypot(lx, ly) / max(-lz, 1e-9)
     sag = abs(first.curvature_per_mm) * first.semi_diameter_mm ** 2  # at least the sphere's sag at the rim
     reach = first.semi_diameter_mm + sag * tan + 1e-3
-    g = (np.arange(grid) + 0.5) / grid * 2.0 - 1.0
-    cell = 2.0 * reach / grid
-    X, Y = np.meshgrid(g * reach, g * reach, indexing="ij")
-    ok = _reaches(system, films, light_mm, pair, X.ravel(), Y.ravel(), indices)
-    if not ok.any():
+    whole = (-reach, reach, -reach, reach)
+    guess = paraxial_beam_box(system, pair, light_mm)
+    if guess is None:
+        region = whole
+    else:
+        x0, x1, y0, y1 = guess
+        mx, my = 0.25 * (x1 - x0) + 0.2, 0.25 * (y1 - y0) + 0.2
+        region = (x0 - mx, x1 + mx, y0 - my, y1 + my)
+    g = (np.arange(grid) + 0.5) / grid
+    for _ in range(BOX_WIDENINGS + 1):
+        x0, x1, y0, y1 = region
+        X, Y = np.meshgrid(x0 + (x1 - x0) * g, y0 + (y1 - y0) * g, indexing="ij")
+        ok = _reaches(system, films, light_mm, pair, X.ravel(), Y.ravel(), indices).reshape(X.shape)
+        if not ok.any():
+            if region == whole:
+                return None
+            region = whole
+            continue
+        cx, cy = (x1 - x0) / grid, (y1 - y0) / grid
+        xs, ys = X[ok], Y[ok]
+        touches = ok[0].any() or ok[-1].any() or ok[:, 0].any() or ok[:, -1].any()
+        if not touches or region == whole:
+            return (xs.min() - cx, xs.max() + cx, ys.min() - cy, ys.max() + cy)
+        mx, my = 0.5 * (x1 - x0), 0.5 * (y1 - y0)
+        region = (x0 - mx, x1 + mx, y0 - my, y1 + my)
+    return (xs.min() - cx, xs.max() + cx, ys.min() - cy, ys.max() + cy)
+
+
+def paraxial_beam_box(system, pair, light_mm):
+    """The box on the first vertex plane of the paraxial beam of a point source through a path, ``None`` if empty.
+
+    Paraxially the ray through the point ``q`` of the plane has the slope
+    ``(q - L) / -L_z`` and the height ``a q + b (q - L) / -L_z`` at a surface
+    (``a``, ``b`` the first row of :func:`paraxial_matrices`): each clear
+    aperture lets through a disk of ``q``, and the beam is their
+    intersection, which lies in the intersection of their bounding boxes.
+    """
+    crossings, _ = paraxial_matrices(system, pair)
+    lx, ly, lz = (float(v) for v in light_mm)
+    box = [-math.inf, math.inf, -math.inf, math.inf]
+    for step, m in crossings:
+        alpha = m[0, 0] + m[0, 1] / -lz
+        if alpha == 0.0:
+            continue
+        r = system.surfaces[step.surface].semi_diameter_mm / abs(alpha)
+        cx, cy = m[0, 1] * lx / -lz / alpha, m[0, 1] * ly / -lz / alpha
+        box = [max(box[0], cx - r), min(box[1], cx + r), max(box[2], cy - r), min(box[3], cy + r)]
+    if not (box[0] < box[1] and box[2] < box[3]) or not all(math.isfinite(v) for v in box):
         return None
-    xs, ys = X.ravel()[ok], Y.ravel()[ok]
-    return (xs.min() - cell, xs.max() + cell, ys.min() - cell, ys.max() + cell)
+    return tuple(box)
 
 
 def _reaches(system, films, light_mm, pair, qx, qy, indices):

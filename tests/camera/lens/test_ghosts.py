@@ -131,3 +131,17 @@ def test_render_lens_lists_the_brightest_ghosts(capsys):
         assert g["energy"] == pytest.approx(ref.fresnel_factor(system.prescription, (i, j)), rel=1e-9)
     assert main(["lens", str(LENS), "--f-number", "8"]) == 0
     assert "brightest ghosts" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("f_number", [2.0, 64.0])
+def test_the_beam_is_found_wide_open_and_stopped_down(f_number):
+    """The beam's box is searched from the paraxial beam: at f/64 the entrance pupil (0.8 mm) is ~2 cells of a grid over
+    the front element, and the light must still be all found. Energy of the direct path and of the 9-11 ghost, 10 deg off
+    the axis, against the test's paraxial footprint (10 %: at f/2 the real beam's vignetting differs from paraxial by a few %)."""
+    system = LensSystem.build(read_prescription(LENS), f_number, 1e4, PITCH_MM, WIDTH, HEIGHT)
+    films = surface_films(system.prescription, "none")
+    light = light_at(system, 10.0)
+    for pair in (None, (8, 10)):
+        _, _, omega, _ = ref.ghost_footprint(system.prescription, pair, system.sensor_z_mm, light)
+        _, _, power = G.spot(system, films, light, pair, rays=96 * 96)
+        assert power.sum() == pytest.approx(omega * ref.fresnel_factor(system.prescription, pair), rel=0.10), pair

@@ -4,8 +4,9 @@ The numbers are :func:`render.camera.lens.analysis.report`'s; ``--json``
 prints them as one object (DESIGN.md, "Real lenses"), otherwise as a short
 table. ``--out DIR`` writes ``layout.png`` (the lens with ray bundles at
 three fields), ``spots.png`` (spot diagrams across the field at F, d and C),
-``distortion.png`` and ``illumination.png`` (relative illumination,
-geometric and with the surfaces' Fresnel transmission). ``--coatings``
+``distortion.png``, ``illumination.png`` (relative illumination,
+geometric and with the surfaces' Fresnel transmission) and ``ghosts.png``
+(the paths of the three brightest ghosts). ``--coatings``
 coats the air-glass surfaces the prescription does not coat.
 """
 
@@ -21,6 +22,7 @@ import numpy as np
 from ...errors import InputError, KeyedError
 from ...io.atomic import all_or_nothing, write_bytes
 from . import analysis, paraxial
+from .coatings import surface_films
 from .read import read_prescription
 from .system import D_LINE_NM, LensSystem
 from .trace import trace
@@ -113,18 +115,7 @@ def layout_figure(system: LensSystem, fields=(0.0, 0.65, 0.95), rays_per_field: 
 
     fig, ax = plt.subplots(figsize=(9, 4))
     pres = system.prescription
-    zs = pres.vertices_mm()
-    for i, (s, z) in enumerate(zip(pres.surfaces, zs)):
-        y = np.linspace(-s.semi_diameter_mm, s.semi_diameter_mm, 81)
-        c = s.curvature_per_mm
-        sag = c * y * y / (1 + np.sqrt(np.maximum(1 - (1 + s.conic) * c * c * y * y, 0)))
-        for k, a in enumerate(s.aspheric):
-            sag = sag + a * y ** (2 * k + 2)
-        if s.stop:
-            ax.plot([z, z], [s.semi_diameter_mm, s.semi_diameter_mm * 1.4], "k", lw=2)
-            ax.plot([z, z], [-s.semi_diameter_mm, -s.semi_diameter_mm * 1.4], "k", lw=2)
-        else:
-            ax.plot(z + sag, y, "k", lw=1)
+    _draw_section(ax, pres)
     colours = ["tab:blue", "tab:green", "tab:red"]
     half = math.radians(analysis.half_field_deg(system))
     lead = 0.25 * system.prescription.length_mm + 5.0  # how far the object-side rays are drawn
@@ -154,6 +145,64 @@ def layout_figure(system: LensSystem, fields=(0.0, 0.65, 0.95), rays_per_field: 
     ax.set_title(f"{pres.name[:70]}\nf/{system.f_number:g}, focused at {system.focus_distance_m:g} m")
     ax.legend(loc="upper left", fontsize=7)
     return _png(fig)
+
+
+def ghosts_figure(system: LensSystem, films, count: int = 3, rays: int = 9) -> bytes:
+    """The paths of the brightest ghosts of a distant point on the axis (:func:`~render.camera.lens.analysis.ghost_report`'s first).
+
+    One panel per ghost: the lens's section and a meridional fan of real
+    rays along its path (two reflections), from the entrance pupil to the sensor.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from . import ghosts
+
+    table = ghosts.ghost_table(system, films)[:count]
+    fig, axes = plt.subplots(len(table), 1, figsize=(9, 2.6 * len(table)), squeeze=False)
+    light = (0.0, 0.0, -1e7)
+    steps_of = {}
+    for ax, g in zip(axes[:, 0], table):
+        _draw_section(ax, system.prescription)
+        box = ghosts.beam_box(system, films, light, g.pair)
+        if box is not None:
+            qy = np.linspace(box[2], box[3], rays + 2)[1:-1]
+            p, d, _ = ghosts.source_rays(light, np.zeros_like(qy), qy, ghosts.start_plane_mm(system))
+            record = []
+            steps_of[g.pair] = ghosts.path_steps(len(system.surfaces), g.pair)
+            with np.errstate(all="ignore"):
+                p, d, ok, _ = ghosts.trace_path(p, d, steps_of[g.pair], system.surfaces, system.indices(), system.refracting, films,
+                                                record=record)
+                _, ys, _ = ghosts.to_plane(p, d, system.sensor_z_mm)
+            for k in np.flatnonzero(np.asarray(ok, bool)):
+                zz = [ghosts.start_plane_mm(system) - 5.0] + [q[2][k] for q in record] + [system.sensor_z_mm]
+                yy = [qy[k]] + [q[1][k] for q in record] + [ys[k]]
+                ax.plot(zz, yy, color="tab:red", lw=0.6)
+        ax.plot([system.sensor_z_mm] * 2, [-system.half_diagonal_mm, system.half_diagonal_mm], color="0.3", lw=2)
+        ax.set_aspect("equal")
+        ax.set_title(f"surfaces {g.pair[0] + 1} and {g.pair[1] + 1}: energy {g.energy:.2e}, disk {g.spot_diameter_mm:.2f} mm on the sensor",
+                     fontsize=9)
+    axes[-1, 0].set_xlabel("z (mm, from the first surface)")
+    fig.suptitle(f"the brightest ghosts of a distant point on the axis, f/{system.f_number:g} (reflected at the second surface, then the first)",
+                 fontsize=10)
+    return _png(fig)
+
+
+def _draw_section(ax, pres) -> None:
+    """The surfaces' outlines (meridional section) and the stop."""
+    for s, z in zip(pres.surfaces, pres.vertices_mm()):
+        y = np.linspace(-s.semi_diameter_mm, s.semi_diameter_mm, 81)
+        c = s.curvature_per_mm
+        sag = c * y * y / (1 + np.sqrt(np.maximum(1 - (1 + s.conic) * c * c * y * y, 0)))
+        for k, a in enumerate(s.aspheric):
+            sag = sag + a * y ** (2 * k + 2)
+        if s.stop:
+            ax.plot([z, z], [s.semi_diameter_mm, s.semi_diameter_mm * 1.4], "k", lw=2)
+            ax.plot([z, z], [-s.semi_diameter_mm, -s.semi_diameter_mm * 1.4], "k", lw=2)
+        else:
+            ax.plot(z + sag, y, "k", lw=1)
 
 
 def spots_figure(system: LensSystem, fields=(0.0, 0.5, 0.7, 1.0)) -> bytes:
@@ -216,6 +265,7 @@ def run(prescription: str, f_number: float | None, focus_distance_m: float, as_j
             "layout.png": layout_figure(system),
             "spots.png": spots_figure(system),
             "distortion.png": curve_figure(numbers["distortion"], "distortion (%)", "distortion against field (chief ray, d line)"),
+            "ghosts.png": ghosts_figure(system, surface_films(system.prescription, coatings)),
             "illumination.png": curve_figure(numbers["relative_illumination"], "relative illumination", "relative illumination (traced, d line)",
                                              lambda t: np.cos(t) ** 4, ri[:, 1] * tr[:, 1] / tr[0, 1]),
         }

@@ -115,7 +115,8 @@ def _reflect(d, normal):
     return tuple(d[a] - 2.0 * c * normal[a] for a in range(3))
 
 
-def trace_path(p, d, steps: Sequence[Step], surfaces, indices, refracting, films, wavelengths_nm=(550.0,), xp: Arith = NUMPY):
+def trace_path(p, d, steps: Sequence[Step], surfaces, indices, refracting, films, wavelengths_nm=(550.0,), xp: Arith = NUMPY,
+               record: list | None = None):
     """Real rays along a path, with the Fresnel factor of every surface met.
 
     Parameters
@@ -134,6 +135,8 @@ def trace_path(p, d, steps: Sequence[Step], surfaces, indices, refracting, films
     wavelengths_nm : sequence of float
         The films' phase (one weight per wavelength: the RGB channels of a coated lens).
     xp : Arith
+    record : list, optional
+        Receives the hit point of every surface met, in order (drawings).
 
     Returns
     -------
@@ -150,6 +153,8 @@ def trace_path(p, d, steps: Sequence[Step], surfaces, indices, refracting, films
     for step in steps:
         p, normal, hit = intersect(surfaces[step.surface], p, d, xp)
         ok = ok & hit
+        if record is not None:
+            record.append(p)
         n1, n2, layers = sides(step, indices, films)
         cos_i = _dot(normal, d)
         cos_i = xp.select(cos_i < 0.0, -cos_i, cos_i)

@@ -239,7 +239,7 @@ class FramePipeline:
             sampling = {"spp_used": sum(passes), "passes": passes, "pass_seeds": seeds.mitsuba(len(passes)),
                         "mc_noise_ratio_achieved": None, "mc_coverage_achieved": None}
         timings["render"] = time.perf_counter() - t0
-        if cam.ghost_rays:  # point lights' images and ghosts through the lens: a pass of its own (docs/lenses.md)
+        if cam.ghost_rays:  # point and spot lights' images and ghosts through the lens: a pass of its own (docs/lenses.md)
             t0 = time.perf_counter()
             radiance = radiance + engine.ghosts(seeds.ghost_rng())
             timings["ghosts"] = time.perf_counter() - t0
@@ -276,7 +276,7 @@ class FramePipeline:
                       **({"camera_from_scene": True} if cfg.camera.from_scene else {})},
         }
         if cam.ghost_rays:  # docs/lenses.md, "Ghosts and flare"
-            meta["render"]["ghosts"] = {"rays_per_path": cam.ghost_rays, "point_lights": engine.ghost_light_count(),
+            meta["render"]["ghosts"] = {"rays_per_path": cam.ghost_rays, "lights": len(engine.ghost_lights()),
                                         "seconds": timings["ghosts"]}
         if board_block is not None:
             meta["boards"] = board_block

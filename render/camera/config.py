@@ -29,9 +29,9 @@ class LensCfg(Strict):
     coatings: Optional[Literal["none", "single", "multi"]] = None
     #: model = "lens": false makes every surface transmit 1 (geometric photometry, no Fresnel reflection; default true)
     fresnel: Optional[bool] = None
-    #: model = "lens": the ghost pass (point lights' images and ghosts through the lens, docs/lenses.md; default false)
+    #: model = "lens": the ghost pass (point and spot lights' images and ghosts through the lens, docs/lenses.md; default false)
     ghosts: Optional[bool] = None
-    #: model = "lens" with ghosts: rays per point light and path (default 262144)
+    #: model = "lens" with ghosts: rays per light and path (default 262144)
     ghost_rays: Optional[Annotated[int, Field(ge=1, le=1 << 24)]] = None
     #: convolve each channel with the aperture's diffraction PSF in the sensor stage
     diffraction: bool = False

@@ -102,7 +102,7 @@ class CameraModel:
     lens_fit: Any = None
     #: model = "lens": per surface, None or its thin films (render.camera.lens.coatings.surface_films)
     lens_films: Any = None
-    #: model = "lens": rays per point light and path of the ghost pass (render.engine.ghosts); 0: no ghost pass
+    #: model = "lens": rays per light and path of the ghost pass (render.engine.ghosts); 0: no ghost pass
     ghost_rays: int = 0
 
     @property
@@ -532,7 +532,7 @@ def _real_lens_camera(cfg) -> CameraModel:
     )
 
 
-#: rays per point light and path of the ghost pass when camera.lens.ghost_rays does not say
+#: rays per light and path of the ghost pass when camera.lens.ghost_rays does not say
 DEFAULT_GHOST_RAYS = 1 << 18
 
 
@@ -547,8 +547,6 @@ def _ghost_rays(cfg) -> int:
         raise KeyedError("camera.lens.ghosts", "needs Fresnel reflection (camera.lens.fresnel = false: no surface reflects)")
     if cfg.render.variant == "llvm_ad_spectral":
         raise KeyedError("camera.lens.ghosts", "the ghost pass renders in the RGB variants only (render.variant = \"llvm_ad_rgb\")")
-    if str(cfg.scene.file).lower().endswith(".xml"):
-        raise KeyedError("camera.lens.ghosts", "the ghost pass takes its point lights from a scene description (.toml), not a Mitsuba XML scene")
     return int(lens.ghost_rays or DEFAULT_GHOST_RAYS)
 
 

@@ -133,7 +133,6 @@ class Engine:
         self._loaded_scene = loaded.scene  # object poses at load time, for set_objects
         self._object_params = None  # mi.traverse(scene), made by the first set_objects
         self._mesh_at_load = {}  # instance id -> (vertices, normals) of a mesh at its load-time pose
-        self._intensity = {}  # light index -> intensity set by set_emission (the ghost pass's lights)
         self._ghost_pass = None
 
     # ------------------------------------------------------------ loading
@@ -270,7 +269,6 @@ class Engine:
             params[f"{shape_key(iid)}.emitter.radiance.value"] = mi.Color3f(*[float(c) for c in rgb])
         for index, rgb in intensity.items():
             params[f"light{index}.intensity.value"] = mi.Color3f(*[float(c) for c in rgb])
-            self._intensity[index] = np.asarray(rgb, float)
         params.update()
 
     def _pose_mesh(self, params, key, iid, relative):
@@ -392,11 +390,12 @@ class Engine:
         var = np.maximum(squares / passes - mean * mean, 0.0) * passes / (passes - 1)
         return mean.astype(np.float32), np.sqrt(var / passes).astype(np.float32)
 
-    def ghost_light_count(self) -> int:
-        """How many point lights the ghost pass traces (:func:`render.engine.ghosts.point_lights`)."""
+    def ghost_lights(self) -> list:
+        """The lights the ghost pass traces for the current camera (:func:`render.engine.ghosts.point_lights`)."""
+        from ..camera.extrinsics import camera_centre
         from .ghosts import point_lights
 
-        return len(point_lights(self._loaded_scene))
+        return point_lights(self.mi, self.scene, camera_centre(self.camera.R, self.camera.t))
 
     def ghosts(self, rng: np.random.Generator, pairs=None, direct: bool = True, rays: int | None = None) -> np.ndarray:
         """The ghost pass of the current camera (:mod:`render.engine.ghosts`), (H, W, 3) float32, to add to :meth:`radiance`.
@@ -408,17 +407,16 @@ class Engine:
         pairs : sequence of (int, int), optional
             Ghost surface pairs (default every pair above the cut-off).
         direct : bool
-            Also the point lights' own image through the lens.
+            Also the lights' own image through the lens.
         rays : int, optional
             Per light and path (default the camera's ``ghost_rays``).
         """
-        from .ghosts import GhostPass, point_lights
+        from .ghosts import GhostPass
 
         if self._ghost_pass is None:
             self._ghost_pass = GhostPass(self.scene)
         cam = self.camera
-        lights = point_lights(self._loaded_scene, self._intensity)
-        return self._ghost_pass.image(cam, lights, rng, rays or cam.ghost_rays, pairs, direct)
+        return self._ghost_pass.image(cam, self.ghost_lights(), rng, rays or cam.ghost_rays, pairs, direct)
 
     def ground_truth(self, albedo: bool = False) -> dict:
         """Exact labels at the pixel centres, from the chief rays (lens centre).

@@ -1,10 +1,10 @@
-"""The ghost pass: point lights through a real lens's ghost paths, traced from the light and splatted on the sensor.
+"""The ghost pass: point and spot lights through a real lens's ghost paths, traced from the light and splatted on the sensor.
 
-Mitsuba traces from the sensor, and a camera ray never hits a point light:
+Mitsuba traces from the sensor, and a camera ray never hits a light at a point:
 neither the light's own image nor its ghosts can come out of the path
 tracer. So ghosts are a pass of their own (``[camera.lens] ghosts = true``),
 a light tracer in Dr.Jit beside the megakernel, which it leaves untouched:
-for each point light of the scene and each path (the direct path, then every
+for each light at a point (:func:`point_lights`) and each path (the direct path, then every
 surface pair of :func:`render.camera.lens.ghosts.ghost_pairs` that carries
 at least :data:`~render.camera.lens.ghosts.MIN_PAIR_REFLECTANCE`), rays from
 the light through a jittered grid over the path's beam on the first vertex
@@ -43,16 +43,27 @@ from ..camera.model import DEFAULT_GHOST_RAYS
 from ..sensor.channels import RGB_WAVELENGTHS_NM
 
 
-def point_lights(scene_description, intensity_overrides: dict | None = None) -> list[tuple[np.ndarray, np.ndarray]]:
-    """``(position (3,) m world, intensity (3,) W/sr)`` of every point light of a scene description."""
-    if scene_description is None:
-        return []
-    overrides = intensity_overrides or {}
+def point_lights(mi, scene, centre_world) -> list[tuple[np.ndarray, np.ndarray]]:
+    """``(position (3,) m world, intensity (3,) W/sr towards the lens)`` of every emitter at a point (point and spot lights).
+
+    Asked of the loaded Mitsuba scene itself (``Emitter.sample_direction``
+    from the entrance pupil, ``centre_world``): the intensity is what the
+    path tracer would use, a spot light's fall-off towards the lens
+    included, and follows what a frame set through ``mi.traverse``
+    (:meth:`~render.engine.core.Engine.set_emission`); an XML scene's lights
+    count too.
+    """
+    it = dr.zeros(mi.Interaction3f)
+    it.p = mi.Point3f(*(float(v) for v in centre_world))
     out = []
-    for index, light in enumerate(scene_description.lights):
-        if light.type == "point":
-            rgb = overrides.get(index, light.intensity)
-            out.append((np.asarray(light.position, float), np.broadcast_to(np.asarray(rgb, float), (3,)).copy()))
+    for emitter in scene.emitters():
+        if not mi.has_flag(emitter.flags(), mi.EmitterFlags.DeltaPosition):
+            continue
+        ds, spectrum = emitter.sample_direction(it, mi.Point2f(0.5, 0.5), True)
+        position = np.array([ds.p.x[0], ds.p.y[0], ds.p.z[0]], float)
+        rgb = np.array([spectrum[c][0] for c in range(3)], float) * float(ds.dist[0]) ** 2
+        if rgb.max() > 0.0:
+            out.append((position, rgb))
     return out
 
 
@@ -138,7 +149,7 @@ class GhostPass:
         camera : CameraModel
             ``model = "lens"``; its pose at the frame's start.
         lights : list of (position, intensity)
-            :func:`point_lights`.
+            :func:`point_lights` (world metres, W/sr in RGB).
         rng : numpy.random.Generator
             Seeds the rays' jitter (reproducible per frame).
         rays : int

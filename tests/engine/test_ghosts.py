@@ -113,7 +113,7 @@ def test_a_frame_with_ghosts_is_the_frame_without_plus_the_pass(tmp_path):
     frame = render_frame(on)
     with_ghosts = frame.radiance
     record = frame.metadata["render"]["ghosts"]
-    assert record["rays_per_path"] == 4096 and record["point_lights"] == 1
+    assert record["rays_per_path"] == 4096 and record["lights"] == 1
     without = render_frame(load_config(config(tmp_path, ghosts=False, **lens))).radiance
     eng = FramePipeline(on).engine
     eng.set_camera(on.camera)
@@ -145,15 +145,36 @@ def test_ghost_rays_without_ghosts_is_refused(tmp_path):
 
 def test_the_pass_takes_the_lights_intensity_as_set_for_the_frame(engine):
     """A sequence sets a light's intensity per frame (Engine.set_emission): the pass follows it, channel by channel."""
-    from render.engine.ghosts import point_lights
-
     loaded, eng = engine
     before = eng.ghosts(np.random.default_rng(2), pairs=[], rays=1 << 12)
     eng.set_emission({}, {0: [INTENSITY, 2 * INTENSITY, 0.5 * INTENSITY]})
     try:
-        assert [tuple(rgb) for _, rgb in point_lights(loaded.scene, eng._intensity)] == [(INTENSITY, 2 * INTENSITY, 0.5 * INTENSITY)]
+        (_, rgb), = eng.ghost_lights()
         after = eng.ghosts(np.random.default_rng(2), pairs=[], rays=1 << 12)
     finally:
         eng.set_emission({}, {0: [INTENSITY] * 3})
+    # Mitsuba's float32 intensity
+    np.testing.assert_allclose(rgb, [INTENSITY, 2 * INTENSITY, 0.5 * INTENSITY], rtol=1e-6)
     # the same rays (same seed), the weights times the new intensity: float32 sums
     np.testing.assert_allclose(after.sum(axis=(0, 1)) / before.sum(axis=(0, 1)), [1.0, 2.0, 0.5], rtol=1e-5)
+
+
+def test_spot_lights_shine_on_the_lens_with_their_fall_off(tmp_path):
+    """Any light at a point makes ghosts: a spot light's intensity towards the lens is Mitsuba's own (its beam's fall-off);
+    one that points away is left out."""
+    from render.engine.ghosts import point_lights
+
+    scene = tmp_path / "spots.toml"
+    scene.write_text('[[lights]]\ntype = "spot"\nposition = [0.0, 0.0, 50.0]\nlook_at = [0.0, 0.0, 0.0]\nintensity = [7.0, 7.0, 7.0]\n'
+                     'cutoff_deg = 10.0\nbeam_width_deg = 5.0\n'
+                     '[[lights]]\ntype = "spot"\nposition = [1.0, 0.0, 50.0]\nlook_at = [1.0, 0.0, 100.0]\nintensity = [7.0, 7.0, 7.0]\n')
+    raw = config(tmp_path)
+    raw["scene"]["file"] = str(scene)
+    loaded = load_config(raw)
+    eng = FramePipeline(loaded).engine
+    eng.set_camera(loaded.camera)
+    lights = point_lights(eng.mi, eng.scene, np.zeros(3))
+    assert len(lights) == 1  # the second points away from the lens: nothing towards it
+    position, rgb = lights[0]
+    np.testing.assert_allclose(position, [0.0, 0.0, 50.0], atol=1e-5)
+    np.testing.assert_allclose(rgb, 7.0, rtol=1e-5)  # the lens is on the beam's axis: inside beam_width, the full intensity

@@ -395,7 +395,7 @@ class Engine:
         from ..camera.extrinsics import camera_centre
         from .ghosts import point_lights
 
-        return point_lights(self.mi, self.scene, camera_centre(self.camera.R, self.camera.t))
+        return point_lights(self.scene, camera_centre(self.camera.R, self.camera.t))
 
     def ghosts(self, rng: np.random.Generator, pairs=None, direct: bool = True, rays: int | None = None) -> np.ndarray:
         """The ghost pass of the current camera (:mod:`render.engine.ghosts`), (H, W, 3) float32, to add to :meth:`radiance`.

@@ -9,8 +9,9 @@ surface pair of :func:`render.camera.lens.ghosts.ghost_pairs` that carries
 at least :data:`~render.camera.lens.ghosts.MIN_PAIR_REFLECTANCE`), rays from
 the light through a jittered grid over the path's beam on the first vertex
 plane (:func:`~render.camera.lens.ghosts.beam_box`) are traced along the
-path with the real surfaces and the Fresnel factor of each
-(:func:`~render.camera.lens.ghosts.trace_path`), tested for occlusion from
+path with the real surfaces and the Fresnel factor of each (what
+:func:`~render.camera.lens.ghosts.trace_path` does in numpy, with the same
+surface functions), tested for occlusion from
 the light to the lens (``scene.ray_test``) and added to the pixel they land
 in. A ray's power is the light's intensity times the solid angle it stands
 for; a pixel's value is the irradiance that power makes over its area, in
@@ -43,7 +44,7 @@ from ..camera.model import DEFAULT_GHOST_RAYS
 from ..sensor.channels import RGB_WAVELENGTHS_NM
 
 
-def point_lights(mi, scene, centre_world) -> list[tuple[np.ndarray, np.ndarray]]:
+def point_lights(scene, centre_world) -> list[tuple[np.ndarray, np.ndarray]]:
     """``(position (3,) m world, intensity (3,) W/sr towards the lens)`` of every emitter at a point (point and spot lights).
 
     Asked of the loaded Mitsuba scene itself (``Emitter.sample_direction``

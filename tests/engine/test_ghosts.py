@@ -173,7 +173,7 @@ def test_spot_lights_shine_on_the_lens_with_their_fall_off(tmp_path):
     loaded = load_config(raw)
     eng = FramePipeline(loaded).engine
     eng.set_camera(loaded.camera)
-    lights = point_lights(eng.mi, eng.scene, np.zeros(3))
+    lights = point_lights(eng.scene, np.zeros(3))
     assert len(lights) == 1  # the second points away from the lens: nothing towards it
     position, rgb = lights[0]
     np.testing.assert_allclose(position, [0.0, 0.0, 50.0], atol=1e-5)

@@ -276,8 +276,7 @@ class FramePipeline:
                       **({"camera_from_scene": True} if cfg.camera.from_scene else {})},
         }
         if cam.ghost_rays:  # docs/lenses.md, "Ghosts and flare"
-            meta["render"]["ghosts"] = {"rays_per_path": cam.ghost_rays, "lights": len(engine.ghost_lights()),
-                                        "seconds": timings["ghosts"]}
+            meta["render"]["ghosts"] = {"rays_per_path": cam.ghost_rays, "lights": len(engine.ghost_lights())}  # no timing: same files
         if board_block is not None:
             meta["boards"] = board_block
         if object_block is not None:

@@ -255,13 +255,13 @@ class GhostPass:
         index = mi.UInt32(dr.select(inside, iv, 0.0)) * W + mi.UInt32(dr.select(inside, iu, 0.0))
         # each ray stands for its box's area over the rays of its path
         share = per_area * (x1 - x0) * (y1 - y0) / n
-        planes = []
-        for w in weights:
-            target = dr.zeros(mi.Float, W * H)
-            dr.scatter_reduce(dr.ReduceOp.Add, target, share * w, index, inside & visible)
-            planes.append(target)
-        dr.eval(*planes)
-        return [np.asarray(plane, np.float64) for plane in planes]
+        keep = inside & visible
+        values = [dr.select(keep, share * w, 0.0) for w in weights]
+        dr.eval(index, *values)
+        # summed on the host in a fixed order (float64): atomic adds from the kernel's threads would land in any order,
+        # and the same config must give the same image bit for bit
+        pixels = np.asarray(index, np.int64)
+        return [np.bincount(pixels, weights=np.asarray(v, np.float64), minlength=W * H) for v in values]
 
     @staticmethod
     def _to_world(lens_point, R, t, system):

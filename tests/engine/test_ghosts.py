@@ -178,3 +178,10 @@ def test_spot_lights_shine_on_the_lens_with_their_fall_off(tmp_path):
     position, rgb = lights[0]
     np.testing.assert_allclose(position, [0.0, 0.0, 50.0], atol=1e-5)
     np.testing.assert_allclose(rgb, 7.0, rtol=1e-5)  # the lens is on the beam's axis: inside beam_width, the full intensity
+
+
+def test_the_same_seed_gives_the_same_image_bit_for_bit(engine):
+    """The pass sums its rays on the host in a fixed order: no dependence on how the kernel's threads interleave."""
+    _, eng = engine
+    images = [eng.ghosts(np.random.default_rng(5), pairs=[(0, 6), (8, 10)], rays=1 << 14) for _ in range(2)]
+    assert images[0].sum() > 0 and np.array_equal(images[0], images[1])

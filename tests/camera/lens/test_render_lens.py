@@ -39,7 +39,7 @@ def test_fisheye_transmission_is_null_beyond_its_image_circle(capsys):
     assert 0.4 < numbers["transmission"][-2][1] < numbers["transmission"][0][1] < 1.0
 
 
-def test_out_writes_the_four_pictures(tmp_path, capsys):
+def test_out_writes_the_five_pictures(tmp_path, capsys):
     assert main(["lens", str(LENS), "--out", str(tmp_path / "lens")]) == 0
     assert sorted(p.name for p in (tmp_path / "lens").iterdir()) == ["distortion.png", "ghosts.png", "illumination.png", "layout.png", "spots.png"]
     assert "EFL" in capsys.readouterr().out

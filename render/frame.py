@@ -239,6 +239,10 @@ class FramePipeline:
             sampling = {"spp_used": sum(passes), "passes": passes, "pass_seeds": seeds.mitsuba(len(passes)),
                         "mc_noise_ratio_achieved": None, "mc_coverage_achieved": None}
         timings["render"] = time.perf_counter() - t0
+        if cam.ghost_rays:  # point and spot lights' images and ghosts through the lens: a pass of its own (docs/lenses.md)
+            t0 = time.perf_counter()
+            radiance = radiance + engine.ghosts(seeds.ghost_rng())
+            timings["ghosts"] = time.perf_counter() - t0
         t0 = time.perf_counter()
         gt = engine.ground_truth(albedo=cfg.outputs.denoise)  # the albedo only as the denoiser's guide
         board_block = board_labels(loaded.scene, cam, engine) if loaded.scene is not None else None
@@ -271,6 +275,8 @@ class FramePipeline:
             "scene": {"file": cfg.scene.file, "objects": engine.object_names,
                       **({"camera_from_scene": True} if cfg.camera.from_scene else {})},
         }
+        if cam.ghost_rays:  # docs/lenses.md, "Ghosts and flare"
+            meta["render"]["ghosts"] = {"rays_per_path": cam.ghost_rays, "lights": len(engine.ghost_lights())}  # no timing: same files
         if board_block is not None:
             meta["boards"] = board_block
         if object_block is not None:

@@ -133,6 +133,7 @@ class Engine:
         self._loaded_scene = loaded.scene  # object poses at load time, for set_objects
         self._object_params = None  # mi.traverse(scene), made by the first set_objects
         self._mesh_at_load = {}  # instance id -> (vertices, normals) of a mesh at its load-time pose
+        self._ghost_pass = None
 
     # ------------------------------------------------------------ loading
     def _instance_table(self):
@@ -388,6 +389,34 @@ class Engine:
         mean = total / passes
         var = np.maximum(squares / passes - mean * mean, 0.0) * passes / (passes - 1)
         return mean.astype(np.float32), np.sqrt(var / passes).astype(np.float32)
+
+    def ghost_lights(self) -> list:
+        """The lights the ghost pass traces for the current camera (:func:`render.engine.ghosts.point_lights`)."""
+        from ..camera.extrinsics import camera_centre
+        from .ghosts import point_lights
+
+        return point_lights(self.scene, camera_centre(self.camera.R, self.camera.t))
+
+    def ghosts(self, rng: np.random.Generator, pairs=None, direct: bool = True, rays: int | None = None) -> np.ndarray:
+        """The ghost pass of the current camera (:mod:`render.engine.ghosts`), (H, W, 3) float32, to add to :meth:`radiance`.
+
+        Parameters
+        ----------
+        rng : numpy.random.Generator
+            The rays' jitter (:meth:`render.seeds.FrameSeeds.ghost_rng`).
+        pairs : sequence of (int, int), optional
+            Ghost surface pairs (default every pair above the cut-off).
+        direct : bool
+            Also the lights' own image through the lens.
+        rays : int, optional
+            Per light and path (default the camera's ``ghost_rays``).
+        """
+        from .ghosts import GhostPass
+
+        if self._ghost_pass is None:
+            self._ghost_pass = GhostPass(self.scene)
+        cam = self.camera
+        return self._ghost_pass.image(cam, self.ghost_lights(), rng, rays or cam.ghost_rays, pairs, direct)
 
     def ground_truth(self, albedo: bool = False) -> dict:
         """Exact labels at the pixel centres, from the chief rays (lens centre).

@@ -267,4 +267,33 @@ def report(system: LensSystem, coatings: str = "none") -> dict:
         # null where no ray passes (beyond a fisheye's image circle): JSON has no NaN
         "transmission": [[float(f), None if math.isnan(t) else float(t)] for f, t in transmission_curve(system, films)],
         "t_stop": system.f_number / math.sqrt(tau),
+        "psf": psf_table(system),
     }
+
+
+#: the fractions of the field radius at which ``render lens`` reports the wave-optics PSF
+PSF_FIELDS = (0.0, 0.5, 0.7, 0.9)
+
+
+def psf_table(system: LensSystem, wavelength_nm: float = D_LINE_NM) -> list[dict]:
+    """The wave-optics PSF across the field (:func:`render.camera.lens.wavefront.wavefront_psf`), one row per field.
+
+    Each row: ``field`` (fraction of :attr:`LensSystem.field_radius_mm`,
+    along the sensor's ``y``), ``field_deg`` (the chief ray's object-side
+    angle), ``strehl``, ``rms_wavefront_waves`` and ``ee80_um`` (the radius
+    about the centroid holding 80 % of the energy); ``null`` values where
+    no ray reaches that field.
+    """
+    from .wavefront import wavefront_psf
+
+    rows = []
+    for f in PSF_FIELDS:
+        r = f * system.field_radius_mm
+        row = {"field": f, "field_deg": math.degrees(float(system.chief_field_angle(wavelength_nm, [r])[0]))}
+        try:
+            w = wavefront_psf(system, 0.0, r, wavelength_nm)
+        except ValueError:  # no ray passes: beyond the image circle
+            rows.append({**row, "strehl": None, "rms_wavefront_waves": None, "ee80_um": None})
+            continue
+        rows.append({**row, "strehl": w.strehl, "rms_wavefront_waves": w.rms_wavefront_waves, "ee80_um": w.encircled_radius_mm(0.8) * 1e3})
+    return rows

@@ -569,3 +569,61 @@ def paraxial_object_angle_deg(path, image_height_mm, object_distance_mm=math.inf
     finally:
         osp["fov"], sm.gaps[0].thi, sm.gaps[-1].thi = saved
         r.opm.update_model()
+
+
+@dataclass
+class Wavefront:
+    """rayoptics' wavefront of one field: per ray that passes, its pupil coordinates, OPD and Debye direction.
+
+    ``opd_waves`` is rayoptics' OPD (``RayGrid``, referred to the sphere
+    about the chief ray's image point), with the sign turned to the path
+    length of the ray minus the chief ray's (rayoptics counts the reference
+    minus the ray: its PSF centroid then falls on the geometric spot's
+    centroid only with the sign turned). ``direction`` is the unit vector
+    from the ray's point on that sphere to the chief ray's image point (the
+    Debye integral's variable, not the ray's own direction, which misses
+    the point by its aberration). ``image_points`` are where the rays meet
+    the image plane (x, y, mm).
+    """
+
+    pupil: np.ndarray  # (K, 2) rayoptics' relative entrance-pupil coordinates, a uniform grid
+    opd_waves: np.ndarray  # (K,)
+    direction: np.ndarray  # (K, 3)
+    image_point: np.ndarray  # (3,) the chief ray's
+    image_points: np.ndarray  # (K, 2)
+
+
+def wavefront(path: str, f_number: float, field_deg: float, wavelength_nm: float = D_NM, num_rays: int = 96) -> Wavefront:
+    """rayoptics' wavefront (``analyses.RayGrid``) of the object at infinity ``field_deg`` off axis, image at paraxial focus."""
+    from rayoptics.raytr import analyses
+    from rayoptics.raytr.opticalspec import FieldSpec
+
+    ref = lens(path, f_number)
+    opm = ref.opm
+    wavelength_nm = _wavelength(ref, wavelength_nm)
+    osp = opm["optical_spec"]
+    saved = osp["fov"]
+    osp["fov"] = FieldSpec(osp, key=("object", "angle"), value=float(field_deg), flds=[0.0, 1.0], is_relative=True)
+    opm.update_model()
+    try:
+        fld = osp["fov"].fields[1]
+        grid = analyses.RayGrid(opm, f=fld, wl=wavelength_nm, num_rays=num_rays, value_if_none=np.nan)
+        image_pt, _, radius = fld.ref_sphere[0], fld.ref_sphere[1], fld.ref_sphere[2]
+        rows = []
+        for i, row in enumerate(grid.grid_pkg[0]):
+            for j, (px, py, pkg) in enumerate(row):
+                opd = grid.grid[2][i][j]
+                if pkg is None or not np.isfinite(opd):
+                    continue
+                p = np.asarray(pkg[0][-1][0], float)  # on the image plane, in its frame
+                d = np.asarray(pkg[0][-1][1], float)
+                w = p - image_pt  # back along the ray to the reference sphere about the image point
+                b, c = d @ w, w @ w - radius * radius
+                q = p + d * (-b - math.sqrt(b * b - c))
+                s = (image_pt - q) / np.linalg.norm(image_pt - q)
+                rows.append((px, py, -opd, *s, p[0], p[1]))
+    finally:
+        osp["fov"] = saved
+        opm.update_model()
+    a = np.array(rows)
+    return Wavefront(a[:, :2], a[:, 2], a[:, 3:6], np.asarray(image_pt, float), a[:, 6:8])

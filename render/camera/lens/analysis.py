@@ -281,8 +281,10 @@ def psf_table(system: LensSystem, wavelength_nm: float = D_LINE_NM) -> list[dict
     Each row: ``field`` (fraction of :attr:`LensSystem.field_radius_mm`,
     along the sensor's ``y``), ``field_deg`` (the chief ray's object-side
     angle), ``strehl``, ``rms_wavefront_waves`` and ``ee80_um`` (the radius
-    about the centroid holding 80 % of the energy); ``null`` values where
-    no ray reaches that field.
+    about the centroid holding 80 % of the energy; ``null`` when the
+    wavefront is too steep for the pupil grid, :attr:`WavefrontPSF.sampled`:
+    then the geometric spot describes the blur better anyway); ``null``
+    values where no ray reaches that field.
     """
     from .wavefront import wavefront_psf
 
@@ -295,5 +297,6 @@ def psf_table(system: LensSystem, wavelength_nm: float = D_LINE_NM) -> list[dict
         except ValueError:  # no ray passes: beyond the image circle
             rows.append({**row, "strehl": None, "rms_wavefront_waves": None, "ee80_um": None})
             continue
-        rows.append({**row, "strehl": w.strehl, "rms_wavefront_waves": w.rms_wavefront_waves, "ee80_um": w.encircled_radius_mm(0.8) * 1e3})
+        rows.append({**row, "strehl": w.strehl, "rms_wavefront_waves": w.rms_wavefront_waves,
+                     "ee80_um": w.encircled_radius_mm(0.8) * 1e3 if w.sampled else None})
     return rows

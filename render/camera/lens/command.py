@@ -78,7 +78,8 @@ def text_report(numbers: dict) -> str:
         f"  on-axis irradiance per radiance: traced {e['traced']:.5f} sr;  camera equation pi/(4 Nw^2) {e['camera_equation']:.5f} sr;  "
         f"thin-lens geometry pi/(1 + 4 Nw^2) {e['thin_lens_geometry']:.5f} sr",
         "  wave-optics PSF at 587.56 nm (field: Strehl, RMS wavefront, 80 % energy radius): " + "; ".join(
-            f"{r['field']:g} ({r['field_deg']:.1f} deg): {r['strehl']:.3f}, {r['rms_wavefront_waves']:.3f} waves, {r['ee80_um']:.1f} um"
+            f"{r['field']:g} ({r['field_deg']:.1f} deg): {r['strehl']:.3f}, {r['rms_wavefront_waves']:.3f} waves, "
+            + (f"{r['ee80_um']:.1f} um" if r["ee80_um"] is not None else "too steep to sample")
             if r["strehl"] is not None else f"{r['field']:g}: no ray" for r in numbers["psf"]),
     ]
     return "\n".join(line for line in lines if line)

@@ -74,6 +74,11 @@ class WavefrontPSF:
         RMS of ``W`` over the pupil (piston removed), in waves.
     pupil_samples : int
         Samples across the pupil grid.
+    max_step_waves : float
+        Largest change of the wavefront between neighbouring pupil samples.
+        Above half a wave some light would land outside the PSF's window
+        (its transverse aberration exceeds half the window) and wrap around:
+        :attr:`sampled` is then false.
     """
 
     psf: np.ndarray
@@ -81,6 +86,12 @@ class WavefrontPSF:
     strehl: float
     rms_wavefront_waves: float
     pupil_samples: int
+    max_step_waves: float
+
+    @property
+    def sampled(self) -> bool:
+        """The pupil grid resolves the wavefront (:attr:`max_step_waves` at most 0.5): the PSF holds all its light."""
+        return self.max_step_waves <= 0.5
 
     def encircled_radius_mm(self, fraction: float) -> float:
         """Radius about the centroid that holds ``fraction`` of the PSF's energy (mm; interpolated between samples)."""
@@ -274,4 +285,4 @@ def wavefront_psf(system: LensSystem, xs_mm: float, ys_mm: float, wavelength_nm:
     strehl = float(np.abs((a * np.exp(2j * np.pi * W)).sum()) ** 2 / a.sum() ** 2)
     w = W[ok]
     rms = float(np.sqrt(np.mean((w - w.mean()) ** 2)))
-    return WavefrontPSF(psf, lam_mm / (nfft * step), strehl, rms, n)
+    return WavefrontPSF(psf, lam_mm / (nfft * step), strehl, rms, n, float(jump))

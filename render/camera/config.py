@@ -31,6 +31,11 @@ class LensCfg(Strict):
     fresnel: Optional[bool] = None
     #: convolve each channel with the aperture's diffraction PSF in the sensor stage
     diffraction: bool = False
+    #: model = "lens", with diffraction: "airy" (one Airy kernel at the working f-number, the default) or "field"
+    #: (each part of the image the diffraction of the exit pupil it sees: render.sensor.field_psf)
+    diffraction_psf: Optional[Literal["airy", "field"]] = None
+    #: with diffraction_psf = "field": tiles across and down, kernels at their corners (default [6, 4])
+    psf_tiles: Optional[Annotated[list[Annotated[int, Field(ge=1, le=64)]], Field(min_length=2, max_length=2)]] = None
 
 
 class DistortionCfg(Strict):

@@ -102,6 +102,8 @@ class CameraModel:
     lens_fit: Any = None
     #: model = "lens": per surface, None or its thin films (render.camera.lens.coatings.surface_films)
     lens_films: Any = None
+    #: model = "lens" with camera.lens.diffraction_psf = "field": tiles (across, down) of the field-varying PSF
+    diffraction_tiles: tuple | None = None
 
     @property
     def fx(self) -> float:
@@ -273,7 +275,8 @@ def _diffraction_only(cam):
         if lens.diffraction:
             raise KeyedError("camera.lens.diffraction", "an equirectangular camera has no aperture to diffract at (a 360 camera stitches the images of several lenses)")
         raise KeyedError("camera.lens", f"only the thin_lens model has a lens (model is {cam.model!r})")
-    given = [key for key in ("f_number", "focus_distance_m", "focal_length_mm", "prescription", "coatings", "fresnel") if getattr(lens, key) is not None]
+    given = [key for key in ("f_number", "focus_distance_m", "focal_length_mm", "prescription", "coatings", "fresnel", "diffraction_psf", "psf_tiles")
+             if getattr(lens, key) is not None]
     if given:
         raise KeyedError("camera.lens", f"a {cam.model} camera's [camera.lens] holds only diffraction, not {', '.join(given)} (only the thin_lens "
                          "and lens models have a lens): its f-number is sensor.f_number, for the camera equation and diffraction alike")
@@ -290,7 +293,7 @@ def _lens(cam):
     for key in ("f_number", "focus_distance_m"):
         if getattr(cam.lens, key) is None:
             raise KeyedError(f"camera.lens.{key}", "required for a thin lens")
-    for key in ("prescription", "coatings", "fresnel"):
+    for key in ("prescription", "coatings", "fresnel", "diffraction_psf", "psf_tiles"):
         if getattr(cam.lens, key) is not None:
             raise KeyedError(f"camera.lens.{key}", f'{"a prescription" if key == "prescription" else key} is for model = "lens" (model is \'thin_lens\')')
     f_mm = cam.lens.focal_length_mm
@@ -510,6 +513,7 @@ def _real_lens_camera(cfg) -> CameraModel:
         raise KeyedError("camera.lens.focal_length_mm", "a real lens's focal length comes from its prescription")
     if lens.fresnel is False and lens.coatings is not None:
         raise KeyedError("camera.lens.coatings", "has no effect with camera.lens.fresnel = false (no surface reflects)")
+    tiles = _diffraction_tiles(cam)
     pitch_mm = _pixel_pitch_m(cam, cfg.sensor, "required for model = 'lens' (or give [sensor] pixel_pitch_um)") * 1e3
     system = LensSystem.build(read_prescription(lens.prescription), lens.f_number, lens.focus_distance_m, pitch_mm,
                               cam.width, cam.height, cam.cx, cam.cy)
@@ -524,8 +528,28 @@ def _real_lens_camera(cfg) -> CameraModel:
         model="lens", width=cam.width, height=cam.height, K=fit.K, dist=fit.dist, R=R, t=t,
         focal_length_m=system.first_order.efl_mm * 1e-3, f_number=float(lens.f_number), focus_distance_m=float(lens.focus_distance_m),
         pixel_pitch_m=pitch_mm * 1e-3, intrinsics="lens", linear_velocity_mps=lin, angular_velocity_radps=ang,
-        lens_system=system, lens_fit=fit, lens_films=films,
+        lens_system=system, lens_fit=fit, lens_films=films, diffraction_tiles=tiles,
     )
+
+
+#: tiles of the field-varying diffraction PSF when camera.lens.psf_tiles is not given (render.sensor.field_psf)
+DEFAULT_PSF_TILES = (6, 4)
+
+
+def _diffraction_tiles(cam) -> tuple | None:
+    """``(across, down)`` of a real lens's field-varying diffraction PSF, or None for the single Airy kernel."""
+    lens = cam.lens
+    if lens.diffraction_psf != "field":
+        if lens.psf_tiles is not None:
+            raise KeyedError("camera.lens.psf_tiles", "applies to camera.lens.diffraction_psf = 'field'")
+        return None
+    if not lens.diffraction:
+        raise KeyedError("camera.lens.diffraction_psf", "needs camera.lens.diffraction = true (it says which PSF the sensor stage applies)")
+    tiles = tuple(lens.psf_tiles) if lens.psf_tiles is not None else DEFAULT_PSF_TILES
+    if tiles[0] > cam.width - 1 or tiles[1] > cam.height - 1:
+        raise KeyedError("camera.lens.psf_tiles", f"{list(tiles)} tiles need at least {tiles[0] + 1} x {tiles[1] + 1} pixels "
+                         f"(the image is {cam.width} x {cam.height})")
+    return tiles
 
 
 def _fisheye(cam, K):

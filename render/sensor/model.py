@@ -86,8 +86,18 @@ def temporal_variance_e(signal_e: np.ndarray, exposure_s: float, sensor: SensorC
     return np.asarray(signal_e, np.float64) + sensor.dark_current_e_per_s * exposure_s + sensor.read_noise_e ** 2 + 1.0 / (12.0 * K * K)
 
 
-def diffraction_psfs(cam: CameraModel, sensor: SensorCfg, channels: Channels) -> tuple[diffraction.ChannelPSF, ...]:
-    """The R, G, B diffraction kernels of a camera at its photometric (working) f-number and the sensor's pitch."""
+def diffraction_psfs(cam: CameraModel, sensor: SensorCfg, channels: Channels):
+    """The R, G, B diffraction kernels of a camera.
+
+    At its photometric (working) f-number and the sensor's pitch
+    (:func:`render.sensor.diffraction.channel_psfs`, a tuple), or for a real
+    lens with ``camera.lens.diffraction_psf = "field"`` the field-varying
+    kernels of its exit pupil (:class:`render.sensor.field_psf.FieldPSFs`).
+    """
+    if cam.diffraction_tiles is not None:
+        from . import field_psf
+
+        return field_psf.cached_field_psfs(cam.lens_system, channels.sensitivities, cam.diffraction_tiles)
     N, _ = photometry.photometric_f_number(cam, sensor)
     return diffraction.channel_psfs(channels.sensitivities, N, sensor.pixel_pitch_um * 1e-6)
 
@@ -129,7 +139,8 @@ def photon_rates(radiance: np.ndarray, cam: CameraModel, sensor: SensorCfg, chan
     ri = photometry.relative_illumination(cam, sensor.vignetting)
     accept = pixel.response_map(cam, sensor.pixel)
     if psfs is not None:  # diffraction acts on the irradiance in the image plane, so after the vignetting
-        blurred = diffraction.apply(L * ri[..., None].astype(np.float64) * per_unit, psfs)
+        irradiance = L * ri[..., None].astype(np.float64) * per_unit
+        blurred = diffraction.apply(irradiance, psfs) if isinstance(psfs, tuple) else psfs.apply(irradiance)
         if accept is not None:  # ... and the pixel's angular response on what reaches the pixel, after the blur
             blurred *= accept[..., None]
         channel_rate = blurred.mean(axis=(0, 1))
@@ -230,7 +241,7 @@ def simulate(radiance: np.ndarray, cam: CameraModel, sensor: SensorCfg, rng: np.
         "bit_depth": sensor.bit_depth,
         "mean_photons_per_pixel": {c: float(v * exposure_s) for c, v in zip(CHANNEL_NAMES, channel_rate)},
         "channels": channels.describe(),
-        "diffraction": diffraction.describe(psfs, source) if psfs is not None else None,
+        "diffraction": None if psfs is None else diffraction.describe(psfs, source) if isinstance(psfs, tuple) else psfs.describe(),
         "pixel": pixel.describe(cam, sensor.pixel, sensor.crosstalk, pixel.response_map(cam, sensor.pixel)),
     }
     return SensorFrame(raw, exposure_s, sensor.cfa, int(sensor.black_level_dn), white, meta)

@@ -41,6 +41,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.fft
 
 from .system import LensSystem, _unit
 from .trace import trace
@@ -225,7 +226,7 @@ def _pupil_box(system: LensSystem, xs: float, ys: float, wavelength_nm: float):
 
 
 def wavefront_psf(system: LensSystem, xs_mm: float, ys_mm: float, wavelength_nm: float,
-                  pupil_samples: int = PUPIL_SAMPLES, fft_samples: int = FFT_SAMPLES) -> WavefrontPSF:
+                  pupil_samples: int = PUPIL_SAMPLES, fft_samples: int = FFT_SAMPLES, aberrations: bool = True) -> WavefrontPSF:
     """The PSF at sensor point ``(xs_mm, ys_mm)`` (lens coordinates) and one wavelength.
 
     Parameters
@@ -241,6 +242,11 @@ def wavefront_psf(system: LensSystem, xs_mm: float, ys_mm: float, wavelength_nm:
         quarter wave between neighbours).
     fft_samples : int
         FFT length; at least twice the pupil samples.
+    aberrations : bool
+        False: the wavefront error is left out (``W = 0``), so the PSF is
+        the diffraction of the pupil's shape alone (vignetting included),
+        the part the ray-traced render lacks (:mod:`render.sensor.field_psf`);
+        the grid is then not refined.
 
     Returns
     -------
@@ -266,7 +272,7 @@ def wavefront_psf(system: LensSystem, xs_mm: float, ys_mm: float, wavelength_nm:
         chief_total = chief_opl + float(_to_reference(system, tuple(np.array([v]) for v in chief_p),
                                                       tuple(np.array([v]) for v in chief_d), chief_p, chief_d, n_obj)[0][0])
         ok = ok & np.isfinite(total)
-        W = np.where(ok, total - chief_total, 0.0) / lam_mm  # waves
+        W = np.where(ok, total - chief_total, 0.0) / lam_mm if aberrations else np.zeros_like(total)  # waves
         both_x, both_y = ok[:, 1:] & ok[:, :-1], ok[1:, :] & ok[:-1, :]
         jump = max(np.abs(np.diff(W, axis=1))[both_x].max(initial=0.0), np.abs(np.diff(W, axis=0))[both_y].max(initial=0.0))
         if jump <= 0.25 or 2 * n > MAX_PUPIL_SAMPLES:
@@ -279,7 +285,7 @@ def wavefront_psf(system: LensSystem, xs_mm: float, ys_mm: float, wavelength_nm:
     # the light arriving at offset (x, y) of the sensor plane comes along -(L, M): its path there is the path to P
     # minus L x + M y, so the amplitude is the sum over the grid of a exp(i k (W - L x - M y)); with x = j dx,
     # dx = lambda / (nfft dL), that is a forward FFT (the grid's own offset only multiplies it by a phase)
-    amp = np.fft.fftshift(np.fft.fft2(field))
+    amp = np.fft.fftshift(scipy.fft.fft2(field))
     psf = np.abs(amp) ** 2
     psf /= psf.sum()
     strehl = float(np.abs((a * np.exp(2j * np.pi * W)).sum()) ** 2 / a.sum() ** 2)

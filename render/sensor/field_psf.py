@@ -31,6 +31,14 @@ FFT samples, bilinear in between), truncated where at most
 :data:`~render.sensor.diffraction.ENERGY_TOLERANCE` of the energy lies
 outside, and renormalised to 1.
 
+**Cost.** One pattern per node (an FFT of :data:`PUPIL_SAMPLES` pupil
+samples padded to at least :data:`FFT_SAMPLES`, longer when the pixels are
+small against ``2 lambda N``, so that each pixel holds
+:data:`SAMPLES_PER_PIXEL` samples across); with the optical axis at the
+image centre only one quadrant's nodes are computed and the others
+mirrored (the lens is symmetric about every meridional plane). The kernels
+are kept per lens setting (:func:`cached_field_psfs`).
+
 **Spatially varying convolution** (:func:`apply`): kernels at the corners
 of ``psf_tiles = [across, down]`` tiles (nodes on pixel centres, the image's
 corners included). A source pixel's light spreads by the bilinear blend of
@@ -49,6 +57,7 @@ from dataclasses import dataclass
 from typing import Sequence
 
 import numpy as np
+import scipy.fft
 from scipy.signal import fftconvolve
 
 from ..camera.lens.wavefront import wavefront_psf
@@ -56,10 +65,13 @@ from .diffraction import ENERGY_TOLERANCE, MAX_HALF_WIDTH_PX, ChannelSpectrum, c
 
 #: the wavelength whose pupil pattern is computed; the others are scaled from it
 REFERENCE_NM = 550.0
-#: pupil samples across the pupil: the pattern's window is this many times 2 lambda N (twice the 99.5 % radius)
-PUPIL_SAMPLES = 96
-#: FFT length of the pattern
-FFT_SAMPLES = 768
+#: pupil samples across the pupil: the pattern's window is this many times 2 lambda N (+-64 lambda N: beyond the
+#: Airy pattern's 99.5 % radius, 40.5 lambda N)
+PUPIL_SAMPLES = 64
+#: shortest FFT of the pattern (samples 0.25 lambda N apart)
+FFT_SAMPLES = 512
+#: pattern samples per pixel at least (the FFT is lengthened for pixels smaller than 2 lambda N)
+SAMPLES_PER_PIXEL = 8
 #: default tiles across and down
 DEFAULT_TILES = (6, 4)
 
@@ -191,11 +203,22 @@ def field_psfs(system, sensitivities, tiles: tuple[int, int] = DEFAULT_TILES) ->
     spectra = channel_spectra(sensitivities)
     nodes_u = np.linspace(0.0, system.width - 1.0, tiles[0] + 1)
     nodes_v = np.linspace(0.0, system.height - 1.0, tiles[1] + 1)
+    # the lens is symmetric about the meridional planes through the axis: with the axis at the image centre the
+    # nodes mirror each other about it, and a node's pattern is its mirror node's, mirrored
+    mirror_u = np.isclose(system.cx, (system.width - 1) / 2.0)
+    mirror_v = np.isclose(system.cy, (system.height - 1) / 2.0)
+    # the window is PUPIL_SAMPLES * 2 lambda N wide; split it finely enough for the pixels
+    window_mm = 2.0 * PUPIL_SAMPLES * REFERENCE_NM * 1e-6 * system.working_f_number
+    fft = max(FFT_SAMPLES, scipy.fft.next_fast_len(int(np.ceil(SAMPLES_PER_PIXEL * window_mm / system.pixel_pitch_mm))))
     patterns = {}
     for j, v in enumerate(nodes_v):
         for i, u in enumerate(nodes_u):
+            jj = len(nodes_v) - 1 - j if mirror_v and v < system.cy else j
+            ii = len(nodes_u) - 1 - i if mirror_u and u < system.cx else i
+            if (jj, ii) != (j, i):
+                continue  # filled from its mirror below
             xs, ys = system.sensor_points(u, v)
-            patterns[j, i] = wavefront_psf(system, float(xs), float(ys), REFERENCE_NM, PUPIL_SAMPLES, FFT_SAMPLES, aberrations=False)
+            patterns[j, i] = wavefront_psf(system, float(xs), float(ys), REFERENCE_NM, PUPIL_SAMPLES, fft, aberrations=False)
     h = max(_half_width(p.psf, p.dx_mm, spectra, system.pixel_pitch_mm) for p in patterns.values())
     if h > MAX_HALF_WIDTH_PX:
         raise ValueError(f"field diffraction kernel half-width {h} px is over {MAX_HALF_WIDTH_PX} px")
@@ -205,6 +228,15 @@ def field_psfs(system, sensitivities, tiles: tuple[int, int] = DEFAULT_TILES) ->
         table = _integral_image(p.psf)
         for c, sp in enumerate(spectra):
             kernels[c, j, i], outside[c, j, i] = pixel_kernel(table, p.dx_mm, sp, system.pixel_pitch_mm, h)
+    for j in range(len(nodes_v)):
+        for i in range(len(nodes_u)):
+            if (j, i) in patterns:
+                continue
+            jj = len(nodes_v) - 1 - j if mirror_v and nodes_v[j] < system.cy else j
+            ii = len(nodes_u) - 1 - i if mirror_u and nodes_u[i] < system.cx else i
+            k = kernels[:, jj, ii]
+            kernels[:, j, i] = k[:, ::-1 if jj != j else 1, ::-1 if ii != i else 1]
+            outside[:, j, i] = outside[:, jj, ii]
     kernels.flags.writeable = False
     return FieldPSFs(nodes_u, nodes_v, kernels, outside, spectra, tuple(tiles))
 

@@ -79,7 +79,7 @@ def test_kernels_follow_the_lens_symmetry(wide_open):
         assert np.abs(k - k[::-1, :]).max() < 1e-4 * k.max()
     # the corner's pattern (before the pixels) has an axis of its moment ellipse along the radius to it
     xs, ys = system.sensor_points(fp.nodes_u[2], fp.nodes_v[2])
-    p = wavefront_psf(system, float(xs), float(ys), field_psf.REFERENCE_NM, field_psf.PUPIL_SAMPLES, field_psf.FFT_SAMPLES, aberrations=False)
+    p = wavefront_psf(system, float(xs), float(ys), field_psf.REFERENCE_NM, field_psf.PUPIL_SAMPLES, aberrations=False)
     angle, _, _ = _principal_angle_deg(p.psf, radius=p.psf.shape[0] / 16)
     radial = math.degrees(math.atan2(float(ys), float(xs)))
     off = (angle - radial + 90.0) % 180.0 - 90.0

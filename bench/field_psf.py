@@ -8,7 +8,9 @@ and the field-varying kernels (``diffraction_psf = "field"``, default
 tiles). The time is the whole frame (``FramePipeline.frame``: render,
 sensor stage, ISP, labels), kernel compilation excluded; the field kernels
 are built once per lens setting and kept (a dataset's frames share them),
-so their build is reported apart, once, on a fresh cache.
+so their build is reported apart, once, on a fresh cache; and the
+convolutions alone are timed on a 1080p image (best of 3), which the
+machine's load disturbs less than whole frames.
 
 Usage
 -----
@@ -22,6 +24,8 @@ import copy
 import sys
 import time
 from pathlib import Path
+
+import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
@@ -64,12 +68,35 @@ def main() -> int:
             t0 = time.perf_counter()
             p.frame(loaded[name])
             best[name] = min(best[name], time.perf_counter() - t0)
+    # the convolutions alone, on the same image size (the frame times above vary with the machine's load)
+    from render.sensor import diffraction
+    from render.sensor.model import diffraction_psfs
+
+    sensor = loaded["Airy kernel"].cfg.sensor
+    airy = diffraction_psfs(loaded["Airy kernel"].camera, sensor, _rgb())
+    image = np.random.default_rng(0).random((h, w, 3))
+    conv = {"Airy kernel": float("inf"), "field kernels": float("inf")}
+    for _ in range(3):
+        t0 = time.perf_counter()
+        diffraction.apply(image, airy)
+        conv["Airy kernel"] = min(conv["Airy kernel"], time.perf_counter() - t0)
+        t0 = time.perf_counter()
+        fp.apply(image)
+        conv["field kernels"] = min(conv["field kernels"], time.perf_counter() - t0)
     print(f"{w} x {h}, {args.spp} spp, f/{args.f_number:g}, Cornell box through the double Gauss, best of {args.reps}; "
           f"field kernels: {len(fp.nodes_u)} x {len(fp.nodes_v)} nodes, half-width {fp.half_width} px, built once in {build_s:.2f} s\n")
     print("| diffraction | frame seconds | ratio to the Airy kernel | ratio to none |\n|---|---|---|---|")
     for name, s in best.items():
         print(f"| {name} | {s:.2f} | {s / best['Airy kernel']:.3f} | {s / best['no diffraction']:.3f} |")
+    print(f"\nthe convolution alone (best of 3): Airy kernel {conv['Airy kernel']:.2f} s, field kernels {conv['field kernels']:.2f} s "
+          f"= {100 * conv['field kernels'] / best['no diffraction']:.1f} % of the frame without diffraction")
     return 0
+
+
+def _rgb():
+    from render.sensor.channels import rgb_channels
+
+    return rgb_channels()
 
 
 if __name__ == "__main__":

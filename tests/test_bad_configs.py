@@ -150,7 +150,7 @@ def test_absurd_sizes_refused_before_allocation(name, tmp_path):
 
 #: Mitsuba XML scenes that only Mitsuba's own loader can judge (an unknown plugin, a
 #: missing mesh, a self-including file): refusing them loads the scene with Mitsuba
-MITSUBA_JUDGES = {"scene_xml_self_include", "scene_xml_unknown_plugin", "scene_xml_missing_mesh"}
+MITSUBA_JUDGES = {"scene_xml_self_include", "scene_xml_unknown_plugin", "scene_xml_missing_mesh", "dataset_xml_unknown_plugin"}
 
 
 def test_refusing_never_imports_the_engine():

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
-from ..engine.kernel import POSE_FIELDS, RECOLOURABLE_MATERIALS
+from ..engine.kernel import COLOUR_KEYS, POSE_FIELDS, RECOLOURABLE_MATERIALS
 from ..errors import KeyedError
 
 if TYPE_CHECKING:
@@ -59,10 +59,12 @@ def object_changes(before: Scene, after: Scene) -> dict:
         ma, mb = before.material_of(a), after.material_of(b)
         mat_changed = _differing(ma.model_dump(), mb.model_dump())
         if mat_changed:
-            colour_only = (mat_changed == {"color"} and mb.type in RECOLOURABLE_MATERIALS and b.shape != "chessboard"
-                           and isinstance(ma.color, list) and isinstance(mb.color, list))
+            key = COLOUR_KEYS.get(mb.type)
+            colour_only = (key is not None and mat_changed == {key} and mb.type in RECOLOURABLE_MATERIALS and b.shape != "chessboard"
+                           and isinstance(getattr(ma, key), list) and isinstance(getattr(mb, key), list))
             if not colour_only:
-                raise KeyedError(f"scene.objects.{b.name}.material", f"{RELOAD} (only the RGB colour of a diffuse or plastic material can)")
+                raise KeyedError(f"scene.objects.{b.name}.material",
+                                 f"{RELOAD} (only the RGB colour of a diffuse, plastic or principled material can)")
         if changed or mat_changed:
             changes[iid] = (b, mb)
     return changes

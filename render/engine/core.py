@@ -17,7 +17,7 @@ import numpy as np
 from ..camera.model import CameraModel
 from ..errors import EngineError, SceneError
 from . import slices
-from .kernel import RECOLOURABLE_MATERIALS, KernelSpec
+from .kernel import COLOUR_KEYS, RECOLOURABLE_MATERIALS, KernelSpec
 from .setup import start
 from .tiles import tile_seed
 
@@ -221,13 +221,13 @@ class Engine:
             Instance id -> the object's new description (our scene format)
             and its resolved material. Applied: the transform (``position``,
             ``rotation_deg``, ``scale``), the area emitter's radiance and the
-            RGB colour of a diffuse or plastic material. Mesh shapes (boxes,
+            RGB colour of a diffuse, plastic or principled material. Mesh shapes (boxes,
             .obj, .ply) hold world-space vertices: they are re-posed from
             their load-time pose by ``M_new M_load^-1`` (normals by its
             inverse transpose). The caller has checked that nothing else
             differs (:func:`render.dataset.scene_diff.object_changes`).
         """
-        from .scene_builder import object_to_world, shape_key
+        from .scene_builder import colour_parameter, object_to_world, shape_key
 
         mi = self.mi
         if self._object_params is None:
@@ -242,10 +242,9 @@ class Engine:
                 self._pose_mesh(params, key, iid, matrix @ np.linalg.inv(object_to_world(self._loaded_scene.objects[iid - 1])))
             if obj.emitter is not None:
                 params[f"{key}.emitter.radiance.value"] = mi.Color3f(*obj.emitter.radiance)
-            if isinstance(material.color, list) and material.type in RECOLOURABLE_MATERIALS:
-                inner = "brdf_0." if material.two_sided else ""
-                name = "reflectance" if material.type == "diffuse" else "diffuse_reflectance"
-                params[f"{key}.bsdf.{inner}{name}.value"] = mi.Color3f(*material.color)
+            colour = getattr(material, COLOUR_KEYS.get(material.type, "color"))
+            if isinstance(colour, list) and material.type in RECOLOURABLE_MATERIALS:
+                params[f"{key}.bsdf.{colour_parameter(material)}"] = mi.Color3f(*colour)
         params.update()
 
     def set_emission(self, radiance: dict, intensity: dict) -> None:

@@ -40,7 +40,9 @@ COMPILED_KEYS = {
 POSE_FIELDS = frozenset({"position", "rotation_deg", "scale"})
 #: material types whose RGB colour is a traversable parameter (with the area
 #: emitter's radiance, the only other per-object data)
-RECOLOURABLE_MATERIALS = frozenset({"diffuse", "plastic"})
+RECOLOURABLE_MATERIALS = frozenset({"diffuse", "plastic", "principled"})
+#: the scene-format key of each recolourable material's RGB colour
+COLOUR_KEYS = {"diffuse": "color", "plastic": "color", "principled": "base_color"}
 
 
 def needs_time(camera: CameraModel, exposure_s: float, line_time_s: float, moving: bool) -> bool:

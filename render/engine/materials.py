@@ -119,7 +119,7 @@ def scalar_value(value, what: str = "scalar"):
     return float(value)
 
 
-def normal_map_texels(tex: Texture, scale: float) -> np.ndarray:
+def normal_map_texels(tex: Texture, scale: float, flip_green: bool = False) -> np.ndarray:
     """The texels Mitsuba's ``normalmap`` needs for ``tex`` with glTF's ``scale`` baked in.
 
     Parameters
@@ -128,27 +128,34 @@ def normal_map_texels(tex: Texture, scale: float) -> np.ndarray:
         3 channels, linear (``uint8``: value / 255; or ``float32``).
     scale : float
         glTF's ``normalTexture.scale``.
+    flip_green : bool
+        Negate y (``t -> 1 - t``): for a surface whose parametrisation lays
+        the image mirrored, where ``n x dp/du`` points down the image
+        (glTF's ``w = -1``).
 
     Returns
     -------
     ndarray, shape (H, W, 3)
-        ``tex.data`` itself when ``scale == 1``; otherwise float32 texels
-        ``(s * (2 t - 1) + 1) / 2`` for x and y (blue kept), which may leave
-        [0, 1] and are not renormalised (module docstring).
+        ``tex.data`` itself when ``scale == 1`` and no flip; otherwise
+        float32 texels ``(s * (2 t - 1) + 1) / 2`` for x and y (blue kept),
+        which may leave [0, 1] and are not renormalised (module docstring).
     """
     _check_channels(tex, 3, "a normal map")
     if tex.data.dtype == np.uint8 and tex.encoding == "srgb":
         raise ValueError(f"{tex.source}: a normal map holds linear data, not sRGB")
-    if scale == 1.0:
+    if scale == 1.0 and not flip_green:
         return tex.data
     t = tex.data.astype(np.float64) / (255.0 if tex.data.dtype == np.uint8 else 1.0)
-    t[:, :, :2] = (scale * (2.0 * t[:, :, :2] - 1.0) + 1.0) / 2.0
+    xy = scale * (2.0 * t[:, :, :2] - 1.0)
+    if flip_green:
+        xy[:, :, 1] *= -1.0
+    t[:, :, :2] = (xy + 1.0) / 2.0
     return t.astype(np.float32)
 
 
-def with_normal_map(bsdf: dict, tex: Texture, scale: float = 1.0) -> dict:
-    """``bsdf`` inside Mitsuba's ``normalmap`` for the glTF-convention map ``tex`` (module docstring)."""
-    return {"type": "normalmap", "normalmap": _bitmap(tex, normal_map_texels(tex, scale), raw=True), "bsdf": bsdf}
+def with_normal_map(bsdf: dict, tex: Texture, scale: float = 1.0, flip_green: bool = False) -> dict:
+    """``bsdf`` inside Mitsuba's ``normalmap`` for the glTF-convention map ``tex`` (module docstring; ``flip_green``: :func:`normal_map_texels`)."""
+    return {"type": "normalmap", "normalmap": _bitmap(tex, normal_map_texels(tex, scale, flip_green), raw=True), "bsdf": bsdf}
 
 
 def with_bump_map(bsdf: dict, tex: Texture, scale_m: float) -> dict:
@@ -167,7 +174,7 @@ def _transmissive(mat: PrincipledMaterial) -> bool:
     return _is_texture(mat.spec_trans) or float(mat.spec_trans) > 0.0
 
 
-def principled_bsdf(mat: PrincipledMaterial) -> dict:
+def principled_bsdf(mat: PrincipledMaterial, flip_green: bool = False) -> dict:
     """The Mitsuba BSDF dict of ``mat``.
 
     Nesting, inside out: ``principled``; ``bumpmap``; ``normalmap``;
@@ -181,6 +188,10 @@ def principled_bsdf(mat: PrincipledMaterial) -> dict:
     mat : PrincipledMaterial
         ``specular`` and ``eta`` must be numbers (Mitsuba's ``principled``
         takes them as floats); ``eta``, when set, replaces ``specular``.
+    flip_green : bool
+        For a surface whose parametrisation lays images mirrored (the scene
+        format's built-in rectangle, disk, cylinder): :func:`normal_map_texels`.
+        Meshes with glTF texture coordinates: False.
 
     Returns
     -------
@@ -207,7 +218,7 @@ def principled_bsdf(mat: PrincipledMaterial) -> dict:
     if mat.bump_map is not None:
         bsdf = with_bump_map(bsdf, mat.bump_map, mat.bump_scale)
     if mat.normal_map is not None:
-        bsdf = with_normal_map(bsdf, mat.normal_map, mat.normal_scale)
+        bsdf = with_normal_map(bsdf, mat.normal_map, mat.normal_scale, flip_green)
     if mat.double_sided and not _transmissive(mat):
         bsdf = {"type": "twosided", "bsdf": bsdf}
     if _is_texture(mat.opacity) or float(mat.opacity) < 1.0:

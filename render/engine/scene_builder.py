@@ -67,7 +67,51 @@ def _texture(tex, extent):
     return {"type": "bitmap", "filename": tex.file}
 
 
-def _bsdf(mat, extent):
+#: built-in shapes whose uv parametrisation lays an image mirrored: ``n x dp/du`` (Mitsuba's
+#: normal-map +y) points along +v, towards the image's bottom row (on a rectangle the image's
+#: top row lies at local y = -1); measured in tests/engine/test_normal_maps.py. A normal map
+#: there has its green channel negated, so that +y points to the image's top as glTF says.
+MIRRORED_UV_SHAPES = frozenset({"rectangle", "disk", "cylinder"})
+
+
+def _bsdf(mat, extent, shape: str = "mesh"):
+    """The BSDF of a scene material on an object of kind ``shape`` (the normal map's orientation depends on it)."""
+    from ..scene.textures import material_maps, principled_material
+    from .materials import principled_bsdf, with_bump_map, with_normal_map
+
+    mirrored = shape in MIRRORED_UV_SHAPES
+    if mat.type == "principled":
+        return principled_bsdf(principled_material(mat), flip_green=mirrored)
+    normal, normal_scale, bump, bump_scale = material_maps(mat)
+    b = _base_bsdf(mat, extent)
+    if bump is not None:
+        b = with_bump_map(b, bump, bump_scale)
+    if normal is not None:
+        b = with_normal_map(b, normal, normal_scale, flip_green=mirrored)
+    return {"type": "twosided", "bsdf": b} if mat.two_sided else b
+
+
+def colour_parameter(mat) -> str:
+    """The ``mi.traverse`` key, below the shape's ``bsdf.``, of a recolourable material's constant RGB colour.
+
+    Follows :func:`_bsdf`'s nesting: ``mask``, ``twosided``, ``normalmap``
+    and ``bumpmap`` wrappers each add their nested BSDF's name.
+    """
+    inner = ""
+    if mat.type == "principled":
+        # as principled_bsdf decides: an image or a number below 1 (opacity), above 0 (spec_trans)
+        opacity, spec_trans = mat.opacity, mat.spec_trans
+        inner += "nested_bsdf." if opacity is not None and (hasattr(opacity, "file") or opacity < 1.0) else ""
+        transmissive = spec_trans is not None and (hasattr(spec_trans, "file") or spec_trans > 0.0)
+        inner += "brdf_0." if mat.two_sided and not transmissive else ""
+    elif mat.two_sided:
+        inner += "brdf_0."
+    inner += "nested_bsdf." * ((mat.normal_map is not None) + (mat.bump_map is not None))
+    name = {"diffuse": "reflectance", "plastic": "diffuse_reflectance", "principled": "base_color"}[mat.type]
+    return f"{inner}{name}.value"
+
+
+def _base_bsdf(mat, extent):
     color = _texture(mat.color, extent) if mat.color is not None else None
     if mat.type == "diffuse":
         b = {"type": "diffuse"}
@@ -80,10 +124,10 @@ def _bsdf(mat, extent):
     elif mat.type == "conductor":
         b = {"type": "conductor", "material": mat.metal}
     elif mat.type == "rough_conductor":
-        b = {"type": "roughconductor", "material": mat.metal, "alpha": mat.roughness, "distribution": "ggx"}
+        b = {"type": "roughconductor", "material": mat.metal, "alpha": mat.ggx_alpha, "distribution": "ggx"}
     else:
         b = {"type": "dielectric", "int_ior": mat.ior, "ext_ior": 1.000277}
-    return {"type": "twosided", "bsdf": b} if mat.two_sided else b
+    return b
 
 
 def _object_extent(obj):
@@ -150,7 +194,7 @@ def build_dict(scene: Scene) -> dict:
         elif obj.shape in ("charuco", "circles_grid"):
             shape["bsdf"] = _printed_bsdf(obj)
         else:
-            shape["bsdf"] = _bsdf(scene.material_of(obj), _object_extent(obj))
+            shape["bsdf"] = _bsdf(scene.material_of(obj), _object_extent(obj), obj.shape)
         if obj.emitter is not None:
             shape["emitter"] = {"type": "area", "radiance": {"type": "rgb", "value": obj.emitter.radiance}}
         d[shape_key(i)] = shape

@@ -31,6 +31,8 @@ from typing import Optional
 
 import numpy as np
 
+from .textures import texture_problem
+
 _cache: dict = {}
 
 _PLY_TYPES = {"char": "i1", "int8": "i1", "uchar": "u1", "uint8": "u1", "short": "i2", "int16": "i2", "ushort": "u2",
@@ -346,23 +348,47 @@ def scene_problems(scene, overrides: Optional[dict] = None, config: Optional[str
     for i, obj in enumerate(scene.objects):
         if getattr(obj, "file", None):
             where, prefix = origin(obj, i, "file")
-            items.append((where, f"{prefix}.file", obj.file))
+            items.append((where, f"{prefix}.file", obj.file, None))
         material = getattr(obj, "material", None)
         if material is not None and not isinstance(material, str):
-            tex = getattr(material, "color", None)
-            if getattr(tex, "type", None) == "image":
-                where, prefix = origin(obj, i, "material")
-                items.append((where, f"{prefix}.material.color.file", tex.file))
+            where, prefix = origin(obj, i, "material")
+            items += _material_images(material, where, f"{prefix}.material")
     for name, material in scene.materials.items():
-        tex = getattr(material, "color", None)
-        if getattr(tex, "type", None) == "image":
-            items.append((path, f"materials.{name}.color.file", tex.file))
+        items += _material_images(material, path, f"materials.{name}")
     for i, light in enumerate(scene.lights):
         if getattr(light, "file", None):
-            items.append((path, f"lights[{i}].file", light.file))
+            items.append((path, f"lights[{i}].file", light.file, None))
     lines = []
-    for where, key, file in items:
+    for where, key, file, role in items:
         problem = asset_problem(file)
+        if problem is None and role is not None:
+            problem = texture_problem(file, *role)
         if problem:
             lines.append(f"{where}: {key}: {problem} '{file}'")
     return lines
+
+
+def _material_images(material, where, prefix: str) -> list[tuple]:
+    """``(where, key, file, role)`` of a material's images.
+
+    ``role`` is ``(role, encoding, channel)`` of :func:`render.scene.textures.read_texture`
+    for the images the scene reads itself (the principled material's, normal and bump maps);
+    None for a diffuse or plastic ``color`` image, which goes to Mitsuba's reader.
+    """
+    items = []
+    for field, tex in material.image_files():
+        role = texture_role(material, field)
+        spec = None if role is None else (role, getattr(tex, "encoding", None), getattr(tex, "channel", None))
+        items.append((where, f"{prefix}.{field}.file", tex.file, spec))
+    return items
+
+
+def texture_role(material, field: str) -> Optional[str]:
+    """The :mod:`render.scene.textures` role of a material's image ``field`` (None: Mitsuba reads it)."""
+    if field == "normal_map":
+        return "normal"
+    if field == "bump_map":
+        return "height"
+    if field == "color":
+        return None
+    return "colour" if field == "base_color" else "scalar"

@@ -94,12 +94,39 @@ class Checkerboard(Strict):
 
 
 class ImageTexture(Strict):
-    """An image file (PNG, JPEG, EXR) mapped over the shape's uv square."""
+    """An image file (PNG, JPEG, EXR) mapped over the shape's uv square.
+
+    ``encoding``: "srgb" for images that store sRGB-encoded values, "linear"
+    for raw values; by default sRGB for a colour, linear for a scalar
+    (:mod:`render.scene.textures`). ``channel`` picks one channel of a
+    colour image for a scalar parameter (it makes no sense on a colour).
+    """
 
     type: Literal["image"]
     file: FileName
-    #: "srgb" for 8-bit images that store sRGB-encoded colour, "linear" for raw values
-    encoding: Literal["srgb", "linear"] = "srgb"
+    encoding: Optional[Literal["srgb", "linear"]] = None
+    channel: Optional[Literal["R", "G", "B", "A"]] = None
+
+
+class NormalMap(Strict):
+    """A tangent-space normal map (glTF convention), linear; ``scale`` multiplies x and y as glTF's ``normalTexture.scale``."""
+
+    file: FileName
+    scale: float = 1.0
+
+
+class BumpMap(Strict):
+    """A height map: the surface is displaced along its normal by ``scale`` metres per unit texel value (texels in [0, 1])."""
+
+    file: FileName
+    scale: float
+    channel: Optional[Literal["R", "G", "B", "A"]] = None
+
+    @model_validator(mode="after")
+    def _nonzero(self):
+        if self.scale == 0.0:
+            raise KeyedError("scale", "must not be 0 (a bump map of scale 0 does nothing)")
+        return self
 
 
 def _texture_kind(value):
@@ -109,6 +136,15 @@ def _texture_kind(value):
 
 Texture = typed_union({"array": RGB, "checkerboard": Checkerboard, "image": ImageTexture},
                       "[r, g, b] or a table with type = 'checkerboard' or 'image'", _texture_kind)
+Fraction = Annotated[float, Field(ge=0, le=1)]
+UnitRGB = Annotated[list[Fraction], Field(min_length=3, max_length=3)]
+#: a principled colour: [r, g, b] in [0, 1] or an image
+ColourValue = typed_union({"array": UnitRGB, "image": ImageTexture}, "[r, g, b] or a table with type = 'image'", _texture_kind)
+#: a principled scalar: a number in [0, 1] or (one channel of) an image
+ScalarValue = typed_union({"number": Fraction, "image": ImageTexture}, "a number in [0, 1] or a table with type = 'image'",
+                          lambda v: "number" if isinstance(v, (int, float)) and not isinstance(v, bool) else _texture_kind(v))
+#: the principled material's keys besides base_color (ScalarValue each); specular is a number
+PRINCIPLED_SCALARS = ("roughness", "metallic", "anisotropic", "spec_trans", "clearcoat", "sheen", "opacity")
 
 
 class Material(Strict):
@@ -116,21 +152,69 @@ class Material(Strict):
 
     ``diffuse`` (``color``), ``plastic`` (``color``, ``ior``), ``conductor`` and
     ``rough_conductor`` (``metal``: a Mitsuba conductor name such as "Au",
-    "Ag", "Cu", "Al"; ``roughness``: GGX alpha), ``dielectric`` (``ior``).
+    "Ag", "Cu", "Al"; ``roughness``: GGX alpha, default 0.1), ``dielectric``
+    (``ior``), ``principled`` (Mitsuba's principled BSDF: ``base_color``
+    and the :data:`PRINCIPLED_SCALARS`, each a constant or an image;
+    ``specular`` a number, or ``ior`` instead of it). Every type takes
+    ``normal_map`` and ``bump_map``.
     """
 
-    type: Literal["diffuse", "plastic", "conductor", "rough_conductor", "dielectric"] = "diffuse"
+    type: Literal["diffuse", "plastic", "conductor", "rough_conductor", "dielectric", "principled"] = "diffuse"
     color: Optional[Texture] = None
     ior: Annotated[float, Field(ge=1.0, le=4.0)] = 1.5
     metal: Literal[METALS] = "Al"
-    roughness: Annotated[float, Field(gt=0, le=1)] = 0.1
+    #: GGX alpha of a rough_conductor (a number in (0, 1], default 0.1); a principled material's
+    #: roughness (default 0.5), a number in [0, 1] or an image
+    roughness: Optional[ScalarValue] = None
     two_sided: bool = False
+    base_color: Optional[ColourValue] = None
+    metallic: Optional[ScalarValue] = None
+    specular: Optional[Fraction] = None
+    anisotropic: Optional[ScalarValue] = None
+    spec_trans: Optional[ScalarValue] = None
+    clearcoat: Optional[ScalarValue] = None
+    sheen: Optional[ScalarValue] = None
+    opacity: Optional[ScalarValue] = None
+    normal_map: Optional[NormalMap] = None
+    bump_map: Optional[BumpMap] = None
 
     @model_validator(mode="after")
     def _fields(self):
         if self.color is not None and self.type not in ("diffuse", "plastic"):
             raise KeyedError("color", f"applies to diffuse and plastic materials, not {self.type}")
+        if isinstance(self.color, ImageTexture) and self.color.channel is not None:
+            raise KeyedError("color.channel", "a colour takes all three channels of its image")
+        if self.type != "principled":
+            for key in ("base_color", "specular", *PRINCIPLED_SCALARS):
+                if getattr(self, key) is not None and key != "roughness":
+                    raise KeyedError(key, f"applies to principled materials, not {self.type}")
+            if isinstance(self.roughness, ImageTexture):
+                raise KeyedError("roughness", f"an image roughness applies to principled materials, not {self.type}")
+            if self.roughness is not None and self.roughness == 0.0:
+                raise KeyedError("roughness", "a rough_conductor's GGX alpha must be > 0")
+            return self
+        if self.specular is not None and "ior" in self.model_fields_set:
+            raise KeyedError("ior", "a principled material takes specular or ior, not both")
+        if isinstance(self.base_color, ImageTexture) and self.base_color.channel is not None:
+            raise KeyedError("base_color.channel", "a colour takes all three channels of its image")
         return self
+
+    @property
+    def ggx_alpha(self) -> float:
+        """A rough_conductor's GGX alpha."""
+        return 0.1 if self.roughness is None else float(self.roughness)
+
+    def image_files(self) -> list[tuple[str, object]]:
+        """``(dotted key, table)`` of every image this material reads (a table with a ``file``)."""
+        items = []
+        for key in ("color", "base_color", *PRINCIPLED_SCALARS):
+            tex = getattr(self, key)
+            if isinstance(tex, ImageTexture):
+                items.append((key, tex))
+        for key in ("normal_map", "bump_map"):
+            if getattr(self, key) is not None:
+                items.append((key, getattr(self, key)))
+        return items
 
 
 class AreaEmitter(Strict):

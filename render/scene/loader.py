@@ -24,9 +24,10 @@ def _files_absolute(fields: dict, base: Path) -> dict:
     fields = copy.deepcopy(fields)
     if isinstance(fields.get("file"), str) and fields["file"] and "\x00" not in fields["file"]:
         fields["file"] = _resolve(base, fields["file"])
-    color = fields.get("material", {}).get("color") if isinstance(fields.get("material"), dict) else None
-    if isinstance(color, dict) and isinstance(color.get("file"), str) and color["file"] and "\x00" not in color["file"]:
-        color["file"] = _resolve(base, color["file"])
+    material = fields.get("material") if isinstance(fields.get("material"), dict) else {}
+    for tex in material.values():  # image textures, normal and bump maps
+        if isinstance(tex, dict) and isinstance(tex.get("file"), str) and tex["file"] and "\x00" not in tex["file"]:
+            tex["file"] = _resolve(base, tex["file"])
     return fields
 
 
@@ -148,9 +149,8 @@ def load_scene(path: str | Path, overrides: dict | None = None, overrides_file: 
             where, prefix = origin(i, "material")
             materials.append((where, f"{prefix}.material", o.material))
     for where, key, mat in materials:
-        tex = mat.color
-        if tex is not None and getattr(tex, "type", None) == "image":
-            tex.file = check(tex.file, where, f"{key}.color.file")
+        for field, tex in mat.image_files():
+            tex.file = check(tex.file, where, f"{key}.{field}.file")
     for i, light in enumerate(scene.lights):
         if light.file is not None:
             light.file = check(light.file, path, f"lights[{i}].file")

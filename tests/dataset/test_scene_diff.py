@@ -1,8 +1,8 @@
 """Which per-frame object changes a loaded scene takes (render.dataset.scene_diff), checked against a reload.
 
 ``object_changes`` must accept exactly the changes that Mitsuba can apply as
-data (pose, area-emitter radiance, RGB colour of a diffuse or plastic
-material) and refuse every other with the key ``scene.objects.<name>.<field>``.
+data (pose, area-emitter radiance, RGB colour of a diffuse, plastic or
+principled material) and refuse every other with the key ``scene.objects.<name>.<field>``.
 The reference for "can take it without reloading": the accepted changes
 applied to a loaded engine (``Engine.set_objects``) give the same ground truth
 and the same image as a fresh load of the changed scene.
@@ -30,6 +30,8 @@ BASE = {
          "emitter": {"radiance": [4.0, 4.0, 4.0]}},
         {"name": "mirror", "shape": "disk", "radius": 0.2, "position": [0.0, 0.5, 3.5], "material": {"type": "conductor", "metal": "Au"}},
         {"name": "runner", "shape": "sphere", "radius": 0.1, "position": [0.0, 0.6, 2.0], "velocity_mps": [1.0, 0.0, 0.0]},
+        {"name": "vase", "shape": "cylinder", "radius": 0.15, "length": 0.4, "position": [-0.5, -0.5, 3.0], "rotation_deg": [-90.0, 0.0, 0.0],
+         "material": {"type": "principled", "base_color": [0.6, 0.3, 0.1], "opacity": 0.8, "two_sided": True}},
     ],
     "lights": [{"type": "constant", "radiance": [0.2, 0.2, 0.2]}],
 }
@@ -50,6 +52,7 @@ ACCEPTED = {
     "rotation and scale": {"crate": {"rotation_deg": [10.0, 30.0, 0.0], "scale": 1.2}},
     "emitter radiance": {"lamp": {"emitter": {"radiance": [1.0, 2.0, 3.0]}}},
     "diffuse colour": {"crate": {"material": {"type": "diffuse", "color": [0.1, 0.8, 0.2]}}},
+    "principled base colour": {"vase": {"material": {"type": "principled", "base_color": [0.1, 0.4, 0.7], "opacity": 0.8, "two_sided": True}}},
 }
 
 
@@ -78,6 +81,8 @@ REFUSED = [
     ({"crate": {"material": {"type": "diffuse", "color": [0.7, 0.7, 0.7], "two_sided": True}}}, "scene.objects.crate.material"),
     ({"crate": {"material": {"type": "diffuse", "color": {"type": "checkerboard", "square_m": 0.1}}}}, "scene.objects.crate.material"),
     ({"mirror": {"material": {"type": "conductor", "metal": "Cu"}}}, "scene.objects.mirror.material"),
+    ({"vase": {"material": {"type": "principled", "base_color": [0.6, 0.3, 0.1], "opacity": 0.8, "two_sided": True,
+                            "metallic": 0.5}}}, "scene.objects.vase.material"),
     ({"runner": {"position": [0.0, 0.7, 2.0]}}, "scene.objects.runner.position"),  # posed by its velocity
     ({"runner": {"velocity_mps": [2.0, 0.0, 0.0]}}, "scene.objects.runner.velocity_mps"),
 ]
@@ -133,7 +138,7 @@ def test_accepted_changes_applied_in_place_equal_a_reload(tmp_path):
             changed.setdefault(name, {}).update(fields)
     before, after = scene(), scene(**changed)
     changes = object_changes(before, after)
-    assert len(changes) == 3  # ball, crate, lamp
+    assert len(changes) == 4  # ball, crate, lamp, vase
 
     live = engine(frame(tmp_path, "before", before))
     live.set_objects(changes)

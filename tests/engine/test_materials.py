@@ -128,3 +128,27 @@ def test_srgb_single_channel_is_decoded_by_mitsuba():
     tex = Texture(np.zeros((2, 2, 1), np.uint8), encoding="srgb")
     assert scalar_value(tex)["raw"] is False
     assert scalar_value(Texture(np.zeros((2, 2, 1), np.uint8)))["raw"] is True
+
+
+@pytest.mark.parametrize("material", [
+    '{ type = "diffuse", color = [0.5, 0.5, 0.5], two_sided = true, normal_map = { file = "n.png" }, bump_map = { file = "h.png", scale = 0.01 } }',
+    '{ type = "plastic", color = [0.5, 0.5, 0.5], normal_map = { file = "n.png", scale = 0.5 } }',
+    '{ type = "principled", base_color = [0.5, 0.5, 0.5], opacity = 0.5, two_sided = true, normal_map = { file = "n.png" } }',
+    '{ type = "principled", base_color = [0.5, 0.5, 0.5], spec_trans = 1, two_sided = true, bump_map = { file = "h.png", scale = 0.01 } }',
+])
+def test_recolouring_finds_the_colour_inside_the_wrappers(tmp_path, material):
+    """:func:`render.engine.scene_builder.colour_parameter` names the traversed colour of every wrapper nesting."""
+    from PIL import Image
+
+    from render.engine.scene_builder import build_dict, colour_parameter
+    from render.scene.loader import load_scene
+    from tests.engine.material_scenes import mi
+
+    Image.fromarray(np.full((4, 4, 3), (128, 128, 255), np.uint8)).save(tmp_path / "n.png")
+    Image.fromarray(np.arange(16, dtype=np.uint8).reshape(4, 4) * 10, "L").save(tmp_path / "h.png")
+    (tmp_path / "s.toml").write_text(f'[[objects]]\nshape = "sphere"\nradius = 1.0\nmaterial = {material}\n')
+    scene = load_scene(tmp_path / "s.toml")
+    params = mi.traverse(mi.load_dict(build_dict(scene)))
+    key = f"obj1.bsdf.{colour_parameter(scene.material_of(scene.objects[0]))}"
+    assert key in params.keys()
+    np.testing.assert_allclose(np.array(params[key]).ravel(), 0.5)

@@ -230,10 +230,18 @@ def emitter_of(mat: PrincipledMaterial) -> dict | None:
     """The ``area`` emitter of ``mat.emission`` (radiance, W m^-2 sr^-1), or None when it emits nothing.
 
     A constant colour gives ``rgb`` radiance, a 3-channel texture a
-    ``bitmap`` radiance (decoded to linear RGB as :func:`colour_value` says).
-    Mitsuba's area emitter emits from the front side only.
+    ``bitmap`` radiance (decoded to linear RGB as :func:`colour_value` says)
+    inside Mitsuba's ``d65`` texture, as Mitsuba does for a constant
+    emitter colour: in the spectral variants the texel's upsampled spectrum
+    times the D65 illuminant, so that RGB white stays white (a bare bitmap
+    would emit an equal-energy spectrum, pink in sRGB); in the RGB variants
+    ``d65`` expands to the bitmap itself. Mitsuba's area emitter emits from
+    the front side only.
     """
     e = mat.emission
     if e is None or (not _is_texture(e) and not np.any(np.asarray(e, float) > 0.0)):
         return None
-    return {"type": "area", "radiance": colour_value(e, "emission")}
+    radiance = colour_value(e, "emission")
+    if radiance["type"] == "bitmap":
+        radiance = {"type": "d65", "nested": radiance}
+    return {"type": "area", "radiance": radiance}

@@ -152,3 +152,33 @@ def test_recolouring_finds_the_colour_inside_the_wrappers(tmp_path, material):
     key = f"obj1.bsdf.{colour_parameter(scene.material_of(scene.objects[0]))}"
     assert key in params.keys()
     np.testing.assert_allclose(np.array(params[key]).ravel(), 0.5)
+
+
+@pytest.fixture
+def spectral():
+    from render.engine.setup import start
+
+    yield start("llvm_ad_spectral")
+    start("llvm_ad_rgb")  # the rest of the process renders RGB
+
+
+def test_the_spectral_variant_takes_every_kind_of_bitmap(spectral):
+    """Mitsuba's spectral variants refuse raw RGB colour bitmaps (ours keep colours non-raw, data raw), and a
+    textured emitter must emit as Mitsuba's own constant emitter colour does (RGB times D65).
+
+    The reference is Mitsuba's handling of a constant ``rgb`` radiance: a
+    grey emission texture of the same value must give the same image, same
+    seed (a bare bitmap would emit an equal-energy spectrum: about 20 %
+    redder in sRGB).
+    """
+    rng = np.random.default_rng(5)
+    kw = dict(base_color=Texture(rng.integers(0, 256, (4, 4, 3), dtype=np.uint8), encoding="srgb"),
+              roughness=Texture(rng.random((4, 4, 1)).astype(np.float32)),
+              normal_map=Texture(np.full((4, 4, 3), (128, 128, 255), np.uint8)),
+              bump_map=Texture(rng.random((4, 4, 1)).astype(np.float32)), opacity=0.9, double_sided=True)
+    textured = PrincipledMaterial(emission=Texture(np.full((4, 4, 3), 0.5, np.float32)), **kw)
+    constant = PrincipledMaterial(emission=(0.5, 0.5, 0.5), **kw)
+    out = render(quad(principled_bsdf(textured), emitter_of(textured)), size=4, spp=16)
+    ref = render(quad(principled_bsdf(constant), emitter_of(constant)), size=4, spp=16)
+    assert np.isfinite(out).all() and out.mean() > 0.4
+    np.testing.assert_allclose(out, ref, **FLOAT_TOL)

@@ -34,7 +34,9 @@ Conventions (checked in tests/engine/test_materials.py and test_normal_maps.py)
   image). It differs from a MikkTSpace vertex tangent where the mapping is
   mirrored (``w = -1``: Mitsuba's green then points down the image) and, on
   curved or unevenly mapped meshes, by the difference between the
-  per-triangle ``dp/du`` and the interpolated vertex tangent.
+  per-triangle ``dp/du`` and the interpolated vertex tangent. Surfaces whose
+  whole parametrisation lays images mirrored (the scene format's built-in
+  rectangle, disk and cylinder) pass ``flip_green``: green is negated there.
   Mitsuba's microfacet shadowing term for perturbed normals (Estevez 2019)
   is kept (``use_shadowing_function``: 1 for light along the geometric
   normal).

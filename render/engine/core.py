@@ -114,6 +114,8 @@ class Engine:
                 d["sensor"] = sensor
                 d["integrator"] = integrator
                 self.scene = mi.load_dict(d, optimize=False)
+                # an asset's shapegroup (not among scene.shapes()): its instance alone needs it for the amodal masks
+                self._groups = {k[:-len("_group")]: v for k, v in d.items() if k.endswith("_group")}
                 self.object_names = [o.name for o in loaded.scene.objects]
                 from .motion import MovingObjects
 
@@ -122,6 +124,7 @@ class Engine:
                 from .xml_scene import load_xml
 
                 self.scene, self.object_names = load_xml(mi, loaded, sensor, integrator)
+                self._groups = {}
         except (SceneError, EngineError):
             raise
         except Exception as e:  # Mitsuba's own loader: broken meshes, textures, XML
@@ -132,7 +135,7 @@ class Engine:
         self._id_table = self._instance_table()
         self._loaded_scene = loaded.scene  # object poses at load time, for set_objects
         self._object_params = None  # mi.traverse(scene), made by the first set_objects
-        self._mesh_at_load = {}  # instance id -> (vertices, normals) of a mesh at its load-time pose
+        self._mesh_at_load = {}  # shape id -> (vertices, normals) of a mesh at its load-time pose
 
     # ------------------------------------------------------------ loading
     def _instance_table(self):
@@ -141,9 +144,11 @@ class Engine:
 
         mi = self.mi
         pairs = []
+        from .asset_builder import emitter_instance
+
         for shape in self.scene.shapes():
             sid = shape.id()
-            inst = int(sid[3:]) if sid.startswith("obj") and sid[3:].isdigit() else 0
+            inst = int(sid[3:]) if sid.startswith("obj") and sid[3:].isdigit() else emitter_instance(sid)
             rid = int(dr.reinterpret_array(mi.UInt32, mi.ShapePtr(shape))[0])
             pairs.append((rid, inst))
         table = np.zeros(max([r for r, _ in pairs], default=0) + 1, np.uint32)
@@ -236,10 +241,15 @@ class Engine:
         for iid, (obj, material) in objects.items():
             key = shape_key(iid)
             matrix = object_to_world(obj)
+            relative = matrix @ np.linalg.inv(object_to_world(self._loaded_scene.objects[iid - 1]))
             if f"{key}.to_world" in params:
                 params[f"{key}.to_world"] = mi.AffineTransform4f(matrix)
-            else:
-                self._pose_mesh(params, key, iid, matrix @ np.linalg.inv(object_to_world(self._loaded_scene.objects[iid - 1])))
+            elif obj.shape != "asset":
+                self._pose_mesh(params, key, relative)
+            for ekey in self._emitter_parts(iid):  # an asset's emissive parts: world-space meshes
+                self._pose_mesh(params, ekey, relative)
+            if obj.shape == "asset":
+                continue
             if obj.emitter is not None:
                 params[f"{key}.emitter.radiance.value"] = mi.Color3f(*obj.emitter.radiance)
             if isinstance(material.color, list) and material.type in RECOLOURABLE_MATERIALS:
@@ -270,17 +280,23 @@ class Engine:
             params[f"light{index}.intensity.value"] = mi.Color3f(*[float(c) for c in rgb])
         params.update()
 
-    def _pose_mesh(self, params, key, iid, relative):
+    def _emitter_parts(self, iid: int) -> list[str]:
+        """Shape ids of an asset's emissive parts (not instanced, :mod:`render.engine.asset_builder`)."""
+        from .asset_builder import emitter_instance
+
+        return [s.id() for s in self.scene.shapes() if emitter_instance(s.id()) == iid]
+
+    def _pose_mesh(self, params, key, relative):
         """Set a mesh's vertices (and normals) to ``relative`` (4x4) applied to its load-time pose."""
         import drjit as dr
 
         mi = self.mi
-        if iid not in self._mesh_at_load:
+        if key not in self._mesh_at_load:
             vertices = np.asarray(params[f"{key}.vertex_positions"], np.float64).reshape(-1, 3)
             nkey = f"{key}.vertex_normals"
             normals = np.asarray(params[nkey], np.float64).reshape(-1, 3) if nkey in params and dr.width(params[nkey]) else None
-            self._mesh_at_load[iid] = (vertices, normals)
-        vertices, normals = self._mesh_at_load[iid]
+            self._mesh_at_load[key] = (vertices, normals)
+        vertices, normals = self._mesh_at_load[key]
         linear, shift = relative[:3, :3], relative[:3, 3]
         params[f"{key}.vertex_positions"] = mi.Float((vertices @ linear.T + shift).ravel().astype(np.float32))
         if normals is not None:
@@ -487,7 +503,6 @@ class Engine:
         """
         import drjit as dr
 
-        from .scene_builder import shape_key
 
         mi, W, n = self.mi, self.width, len(self.object_names)
         shapes = {s.id(): s for s in self.scene.shapes()}
@@ -495,8 +510,8 @@ class Engine:
         for chunk in self._row_chunks():
             # made after the chunk's objects are posed (a scene builds its acceleration structure when it
             # loads), each shape under its own id: a dict key becomes the shape's id, and ids name its parameters
-            alone = [(i, mi.load_dict({"type": "scene", shape_key(i + 1): shapes[shape_key(i + 1)]}, optimize=False))
-                     for i in range(n) if shape_key(i + 1) in shapes]
+            alone = [(i, mi.load_dict({"type": "scene", **self._shapes_of(i + 1, shapes)}, optimize=False))
+                     for i in range(n) if self._shapes_of(i + 1, shapes)]
             origin, direction, inside, _ = self._chief_rays(chunk)
             ray = mi.Ray3f(origin, direction)
             dr.eval(ray)  # once, for every object
@@ -508,6 +523,16 @@ class Engine:
                 dr.eval(hit)
                 out[i, pixels] = np.broadcast_to(np.asarray(hit, bool).reshape(-1), pixels.shape)
         return out.reshape(n, self.height, W)
+
+    def _shapes_of(self, iid: int, shapes: dict) -> dict:
+        """The shapes of object ``iid`` by id: its own, an asset's ``shapegroup`` and its emissive parts."""
+        from .asset_builder import emitter_instance
+        from .scene_builder import shape_key
+
+        key = shape_key(iid)
+        out = {f"{key}_group": self._groups[key]} if key in self._groups else {}
+        out.update({k: s for k, s in shapes.items() if k == key or emitter_instance(k) == iid})
+        return out
 
     def _instances(self, registry_ids: np.ndarray) -> np.ndarray:
         """Our instance ids (0: none) of Mitsuba shape registry ids."""

@@ -29,6 +29,7 @@ import mitsuba as mi
 import numpy as np
 
 from ..errors import EngineError
+from .asset_builder import emitter_instance
 from .scene_builder import _local_scale, object_to_world, shape_key  # the unit shape's scale, as object_to_world applies it
 
 #: a pose function: seconds since the frame start -> 4x4 local -> world matrix
@@ -64,19 +65,24 @@ class MovingObjects:
             if iid not in ids:
                 continue
             key = shape_key(iid)
-            if f"{key}.to_world" in self.params:
-                self._items.append((iid, obj, f"{key}.to_world", None, None))
-            elif f"{key}.vertex_positions" in self.params:
-                base = np.asarray(self.params[f"{key}.vertex_positions"], np.float64).reshape(-1, 3)
-                nkey = f"{key}.vertex_normals"
-                normals = np.asarray(self.params[nkey], np.float64).reshape(-1, 3) if nkey in self.params and dr.width(self.params[nkey]) else None
-                self._items.append((iid, obj, f"{key}.vertex_positions", base, normals))
-            else:
-                raise EngineError(f"object {obj.name!r}: its Mitsuba shape exposes neither to_world nor vertex_positions, so it cannot move")
-            box = shapes[key].bbox()
-            lo, hi = np.array(box.min, float), np.array(box.max, float)
-            corners = np.array([[(lo, hi)[c][i] for i, c in enumerate(bits)] for bits in itertools.product((0, 1), repeat=3)])
-            self.bbox_corners.append((corners, np.asarray(obj.velocity_mps, float)))
+            # an asset's emissive parts are meshes of their own (not instanced): they move with it
+            keys = [key] * (key in shapes) + sorted(k for k in shapes if emitter_instance(k) == iid)
+            if not keys:
+                raise EngineError(f"object {obj.name!r}: no Mitsuba shape of that id, so it cannot move")
+            for k in keys:
+                if f"{k}.to_world" in self.params:
+                    self._items.append((iid, obj, f"{k}.to_world", None, None))
+                elif f"{k}.vertex_positions" in self.params:
+                    base = np.asarray(self.params[f"{k}.vertex_positions"], np.float64).reshape(-1, 3)
+                    nkey = f"{k}.vertex_normals"
+                    normals = np.asarray(self.params[nkey], np.float64).reshape(-1, 3) if nkey in self.params and dr.width(self.params[nkey]) else None
+                    self._items.append((iid, obj, f"{k}.vertex_positions", base, normals))
+                else:
+                    raise EngineError(f"object {obj.name!r}: its Mitsuba shape exposes neither to_world nor vertex_positions, so it cannot move")
+                box = shapes[k].bbox()
+                lo, hi = np.array(box.min, float), np.array(box.max, float)
+                corners = np.array([[(lo, hi)[c][i] for i, c in enumerate(bits)] for bits in itertools.product((0, 1), repeat=3)])
+                self.bbox_corners.append((corners, np.asarray(obj.velocity_mps, float)))
         keys = [key for _, _, key, _, _ in self._items]
         keys += [key.replace("vertex_positions", "vertex_normals") for _, _, key, _, n in self._items if n is not None]
         self.params.keep(keys)
@@ -88,8 +94,8 @@ class MovingObjects:
 
     @property
     def ids(self) -> tuple[int, ...]:
-        """Instance ids of the objects that move."""
-        return tuple(iid for iid, *_ in self._items)
+        """Instance ids of the objects that move (each once)."""
+        return tuple(dict.fromkeys(iid for iid, *_ in self._items))
 
     def set_poses(self, poses: dict[int, PoseFunction] | None) -> None:
         """Give objects pose functions (instance id -> ``pose(time_s)``); ``None``: every object by its velocity.

@@ -2,7 +2,10 @@
 
 Every object becomes exactly one Mitsuba shape whose id is ``obj<N>`` (N its
 1-based instance id), loaded with ``optimize=False`` so that Mitsuba does not
-merge shapes that share a BSDF: ground truth needs them apart.
+merge shapes that share a BSDF: ground truth needs them apart. An asset
+(``shape = "asset"``) is the ``instance`` ``obj<N>`` of its own
+``shapegroup``, plus world-space meshes ``obj<N>_emitter<k>`` for its
+emissive parts (:mod:`render.engine.asset_builder`).
 """
 
 from __future__ import annotations
@@ -143,6 +146,9 @@ def build_dict(scene: Scene) -> dict:
     """Mitsuba dict (without sensor and integrator) for our scene description."""
     d = {"type": "scene"}
     for i, obj in enumerate(scene.objects, start=1):
+        if obj.shape == "asset":
+            _asset(d, i, obj, scene)
+            continue
         shape = _shape(obj)
         shape["to_world"] = _transform(object_to_world(obj))
         if obj.shape == "chessboard":
@@ -157,6 +163,15 @@ def build_dict(scene: Scene) -> dict:
     for i, light in enumerate(scene.lights):
         d[f"light{i}"] = _light(light)
     return d
+
+
+def _asset(d: dict, instance_id: int, obj, scene) -> None:
+    """An asset object: its shapegroup and instance (:mod:`render.engine.asset_builder`), the file read once."""
+    from ..scene.asset_import import read_asset
+    from .asset_builder import add_asset
+
+    override = _bsdf(scene.material_of(obj), (1.0, 1.0)) if obj.replaces_materials else None
+    add_asset(d, instance_id, read_asset(obj.file, obj.units), object_to_world(obj), override)
 
 
 def _light(light):

@@ -16,6 +16,7 @@ rectangle, boards             ``[-w/2, w/2] x [-h/2, h/2] x {0}`` (scaled)
 disk                          radius ``r`` in the xy plane (scaled)
 cylinder                      radius ``r`` (scaled), ``z`` from 0 to ``length s_z``
 mesh                          the file's vertices times ``s``
+asset                         the asset's parts (asset frame, metres) times ``s``
 ============================  ===============================================
 
 Boxes, rectangles, boards and meshes are polygonal: :func:`model_mesh` gives
@@ -38,7 +39,7 @@ if TYPE_CHECKING:
     from ..scene.description import Object
 
 #: shapes whose surface is exactly a triangle mesh
-POLYGONAL = ("box", "rectangle", "mesh", "chessboard", "charuco", "circles_grid")
+POLYGONAL = ("box", "rectangle", "mesh", "asset", "chessboard", "charuco", "circles_grid")
 #: the printed calibration boards: rectangles of their print's size
 BOARDS = ("chessboard", "charuco", "circles_grid")
 
@@ -54,6 +55,13 @@ def _mesh_file(path: str, mtime_ns: int, size: int) -> trimesh.Trimesh:
 def _file_mesh(path: str) -> trimesh.Trimesh:
     st = Path(path).stat()
     return _mesh_file(str(path), st.st_mtime_ns, st.st_size)
+
+
+def _asset(obj: Object):
+    """The object's asset, as the renderer reads it (:func:`render.scene.asset_import.read_asset`, cached)."""
+    from ..scene.asset_import import read_asset
+
+    return read_asset(obj.file, obj.units)
 
 
 def _half_extents(obj: Object) -> np.ndarray:
@@ -72,6 +80,9 @@ def model_box(obj: Object) -> tuple[np.ndarray, np.ndarray]:
     if obj.shape == "mesh":
         v = np.asarray(_file_mesh(obj.file).vertices, float) * s
         return v.min(axis=0), v.max(axis=0)
+    if obj.shape == "asset":
+        lo, hi = _asset(obj).bounds() * s
+        return lo, hi
     if obj.shape == "sphere":
         lo, hi = -np.full(3, obj.radius), np.full(3, obj.radius)
     elif obj.shape == "disk":
@@ -103,6 +114,11 @@ def model_mesh(obj: Object) -> Optional[trimesh.Trimesh]:
     if obj.shape == "mesh":
         mesh = _file_mesh(obj.file)
         return trimesh.Trimesh(np.asarray(mesh.vertices, float) * s, np.asarray(mesh.faces), process=False)
+    if obj.shape == "asset":  # every part in one mesh (vertices of different parts not merged)
+        parts = _asset(obj).parts
+        starts = np.cumsum([0] + [len(p.positions) for p in parts[:-1]])
+        return trimesh.Trimesh(np.concatenate([p.positions for p in parts]) * s,
+                               np.concatenate([p.faces + k for p, k in zip(parts, starts)]), process=False)
     if obj.shape == "box":
         return trimesh.creation.box(extents=2.0 * _half_extents(obj) * s)
     a, b, _ = _half_extents(obj) * s

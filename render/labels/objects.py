@@ -62,7 +62,8 @@ def objects_block(scene: Scene, cam: CameraModel, ids: np.ndarray, amodal: np.nd
         "bbox_visible" ([x, y, w, h] px or null, :mod:`render.labels.masks`),
         "px_amodal", "px_visible", "visible_fraction" (px_visible /
         px_amodal, 0 when px_amodal is 0), "mask_amodal_rle",
-        "mask_visible_rle" (COCO compressed RLE)}}``. Everything 2D is
+        "mask_visible_rle" (COCO compressed RLE), and for an asset "asset":
+        {"file", "sha256", "units"}}}``. Everything 2D is
         inside the image: an object cut by the border counts only its
         pixels in the image.
     """
@@ -73,7 +74,7 @@ def objects_block(scene: Scene, cam: CameraModel, ids: np.ndarray, amodal: np.nd
         R_m2c, t_m2c = geometry.pose_in_camera(obj, cam.R, cam.t, time_s)
         lo, hi = geometry.model_box(obj)
         R_obj, p = geometry.model_to_world(obj, time_s)
-        out[obj.name] = {
+        out[obj.name] = entry = {
             "id": iid,
             "shape": obj.shape,
             "R_m2c": R_m2c.tolist(),
@@ -88,7 +89,16 @@ def objects_block(scene: Scene, cam: CameraModel, ids: np.ndarray, amodal: np.nd
             "mask_amodal_rle": masks.rle(alone),
             "mask_visible_rle": masks.rle(visible),
         }
+        if obj.shape == "asset":
+            entry["asset"] = asset_entry(obj)
     return out
+
+
+def asset_entry(obj) -> dict:
+    """An asset object's ``"asset"`` entry: ``{"file", "sha256", "units"}`` (the file as the scene resolved it)."""
+    from ..scene.asset_import import read_asset
+
+    return {"file": str(obj.file), "sha256": read_asset(obj.file, obj.units).sha256, "units": obj.units}
 
 
 def xml_objects_block(objects: list, cam: CameraModel, ids: np.ndarray) -> dict:

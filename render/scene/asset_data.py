@@ -28,6 +28,10 @@ import numpy as np
 RGB = tuple[float, float, float]
 
 
+class AssetError(ValueError):
+    """An asset file that cannot be read: one line saying what is wrong and where in the file (not naming the file)."""
+
+
 @dataclass(frozen=True, eq=False)
 class Texture:
     """An image texture in memory, decoded once.

@@ -343,8 +343,11 @@ def scene_problems(scene, overrides: Optional[dict] = None, config: Optional[str
             return config, f"scene.objects.{obj.name}"
         return path, f"objects[{index}]"
 
+    lines = []
     for i, obj in enumerate(scene.objects):
-        if getattr(obj, "file", None):
+        if getattr(obj, "shape", None) == "asset":
+            lines += _asset_lines(obj, *origin(obj, i, "file"), origin(obj, i, "units"))
+        elif getattr(obj, "file", None):
             where, prefix = origin(obj, i, "file")
             items.append((where, f"{prefix}.file", obj.file))
         material = getattr(obj, "material", None)
@@ -360,9 +363,25 @@ def scene_problems(scene, overrides: Optional[dict] = None, config: Optional[str
     for i, light in enumerate(scene.lights):
         if getattr(light, "file", None):
             items.append((path, f"lights[{i}].file", light.file))
-    lines = []
     for where, key, file in items:
         problem = asset_problem(file)
         if problem:
             lines.append(f"{where}: {key}: {problem} '{file}'")
     return lines
+
+
+def _asset_lines(obj, where, prefix: str, units_origin: tuple) -> list[str]:
+    """The one line of an asset file that does not read (:func:`render.scene.asset_import.read_asset`).
+
+    ``<file>: objects[i].file: '<asset>': <problem>``; a problem with the
+    units (a glTF file is metres) names ``objects[i].units`` instead.
+    """
+    from .asset_import import asset_problem as read_problem
+
+    problem = read_problem(obj.file, obj.units)
+    if problem is None:
+        return []
+    if problem.startswith("units: "):
+        where, prefix = units_origin
+        return [f"{where}: {prefix}.units: '{obj.file}': {problem[len('units: '):]}"]
+    return [f"{where}: {prefix}.file: '{obj.file}': {problem}"]

@@ -12,6 +12,11 @@ rectangle     ``size = [x, y]`` in the local xy plane, normal +z
 disk          ``radius`` in the local xy plane, normal +z
 cylinder      ``radius``, ``length`` along local +z from z = 0
 mesh          ``file`` (.obj or .ply, relative to the scene file)
+asset         ``file`` (.glb, .gltf, .obj or .ply, relative to the scene
+              file), ``units`` ("m", "cm", "mm"): an imported asset with its
+              own meshes and materials, in its own frame
+              (:mod:`render.scene.asset_import`); ``material``, when given,
+              replaces every material of the file
 chessboard    ``inner_corners = [cols, rows]``, ``square_m``,
               ``border_squares``: a black-and-white calibration target in
               the local xy plane, normal +z, centred at the origin
@@ -59,14 +64,15 @@ SHAPE_FIELDS = {
     "disk": {"radius"},
     "cylinder": {"radius", "length"},
     "mesh": {"file"},
+    "asset": {"file", "units"},
     "chessboard": {"inner_corners", "square_m", "border_squares"},
     "charuco": {"squares", "square_m", "marker_m", "dictionary", "border_squares"},
     "circles_grid": {"pattern", "spacing_m", "radius_m", "asymmetric", "margin_m"},
 }
-OPTIONAL_SHAPE_FIELDS = {"border_squares", "asymmetric", "margin_m"}
+OPTIONAL_SHAPE_FIELDS = {"border_squares", "asymmetric", "margin_m", "units"}
 #: optional fields that are refused on a shape they do not apply to when not at their
 #: default (``border_squares`` predates the rule and is still ignored elsewhere)
-CHECKED_OPTIONAL_FIELDS = {"asymmetric", "margin_m"}
+CHECKED_OPTIONAL_FIELDS = {"asymmetric", "margin_m", "units"}
 #: boards printed by the renderer in black and white (a ``material`` does not apply)
 PRINTED_SHAPES = {"charuco", "circles_grid"}
 
@@ -139,11 +145,13 @@ class AreaEmitter(Strict):
 
 class Object(Strict):
     name: Optional[str] = None
-    shape: Literal["sphere", "box", "rectangle", "disk", "cylinder", "mesh", "chessboard", "charuco", "circles_grid"]
+    shape: Literal["sphere", "box", "rectangle", "disk", "cylinder", "mesh", "asset", "chessboard", "charuco", "circles_grid"]
     radius: Optional[PositiveFloat] = None
     size: Optional[Annotated[list[PositiveFloat], Field(min_length=2, max_length=3)]] = None
     length: Optional[PositiveFloat] = None
     file: Optional[FileName] = None
+    #: asset: the units of the file's coordinates (glTF is always metres)
+    units: Literal["m", "cm", "mm"] = "m"
     inner_corners: Optional[Annotated[list[Annotated[int, Field(ge=2, le=200)]], Field(min_length=2, max_length=2)]] = None
     square_m: Optional[PositiveFloat] = None
     border_squares: Annotated[int, Field(ge=0, le=20)] = 1
@@ -186,6 +194,8 @@ class Object(Strict):
         want = {"box": 3, "rectangle": 2}.get(self.shape)
         if want and len(self.size) != want:
             raise KeyedError("size", f"a {self.shape}'s size has {want} numbers (got {len(self.size)})")
+        if self.shape == "asset" and self.emitter is not None:
+            raise KeyedError("emitter", "does not apply to an asset: its emission comes from its file's materials")
         if self.shape in PRINTED_SHAPES and self.material != Material():
             raise KeyedError("material", f"does not apply to a {self.shape}: it is printed black and white on a diffuse sheet")
         if self.shape == "charuco":
@@ -208,6 +218,11 @@ class Object(Strict):
         if need > have:
             cols, rows = self.squares
             raise KeyedError("dictionary", f"{self.dictionary} has {have} markers; a {cols} x {rows} ChArUco board needs {need} (one per white square)")
+
+    @property
+    def replaces_materials(self) -> bool:
+        """An asset whose ``material`` is given: it replaces every material of the file."""
+        return self.shape == "asset" and "material" in self.model_fields_set
 
     def scale_vector(self) -> np.ndarray:
         s = self.scale

@@ -141,7 +141,8 @@ def load_scene(path: str | Path, overrides: dict | None = None, overrides_file: 
     for i, obj in enumerate(scene.objects):
         if obj.file is not None:
             where, prefix = origin(i, "file")
-            obj.file = check(obj.file, where, f"{prefix}.file", (".obj", ".ply"))
+            suffixes = (".glb", ".gltf", ".obj", ".ply") if obj.shape == "asset" else (".obj", ".ply")
+            obj.file = check(obj.file, where, f"{prefix}.file", suffixes)
     materials = [(path, f"materials.{k}", m) for k, m in scene.materials.items()]
     for i, o in enumerate(scene.objects):
         if not isinstance(o.material, str):

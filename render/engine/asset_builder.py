@@ -1,0 +1,173 @@
+"""An imported asset (:class:`render.scene.asset_data.Asset`) as Mitsuba shapes: one ``shapegroup``, one ``instance``.
+
+Each :class:`~render.scene.asset_data.MeshPart` becomes an ``mi.Mesh``
+built from its arrays (positions in the asset frame, faces, vertex
+normals, texture coordinates), all of them in one ``shapegroup``; the
+object is the ``instance`` of that group whose ``to_world`` is the object's
+placement (:func:`render.engine.scene_builder.object_to_world`) and whose
+id is the object's ``obj<N>``. Moving the asset between frames changes that
+one ``to_world`` through ``mi.traverse`` (data, no recompile).
+
+Conventions and limits (Mitsuba 3.9.1):
+
+* Texture coordinates go in as glTF has them: Mitsuba's ``bitmap`` reads
+  ``(u, v) = (0, 0)`` at the top-left texel (row 0), ``v`` growing
+  downwards, the glTF convention (checked by
+  ``tests/engine/test_assets.py``).
+* A ``shapegroup`` refuses emitters ("Instancing of emitters is not
+  supported"): a part whose material emits is not instanced but built as a
+  mesh of its own, its vertices in world space, under the id
+  ``obj<N>_emitter<k>`` (:func:`emitter_key`); it carries the object's
+  instance id, and moving the object re-poses its vertices.
+* Vertex colours (COLOR_0) multiply a constant base colour: the product is
+  the mesh attribute ``vertex_color`` read by a ``mesh_attribute``
+  texture. Mitsuba has no texture-times-texture node, so with a base colour
+  texture the vertex colours are not used.
+* Tangents are not passed: Mitsuba's ``normalmap`` builds its frame from
+  the UV parametrisation (DESIGN.md).
+"""
+
+from __future__ import annotations
+
+import re
+from typing import TYPE_CHECKING
+
+import mitsuba as mi
+import numpy as np
+
+if TYPE_CHECKING:
+    from ..scene.asset_data import Asset, MeshPart, PrincipledMaterial, Texture
+
+_EMITTER = re.compile(r"^obj(\d+)_emitter\d+$")
+
+
+def emitter_key(instance_id: int, k: int) -> str:
+    """The shape id of an asset's k-th emissive part (not instanced: world-space vertices)."""
+    return f"obj{instance_id}_emitter{k}"
+
+
+def emitter_instance(shape_id: str) -> int:
+    """The instance id in an emissive part's shape id (0 when it is not one)."""
+    m = _EMITTER.match(shape_id)
+    return int(m.group(1)) if m else 0
+
+
+def bitmap_texture(tex: Texture) -> dict:
+    """A Mitsuba ``bitmap`` texture of a :class:`Texture`: its texels, transfer function, wrap, filter and uv transform.
+
+    uint8 sRGB data is decoded by Mitsuba (``raw = False`` with the
+    bitmap marked sRGB); linear data (uint8 or float) is used as it is. One
+    wrap mode for both axes (Mitsuba's ``wrap_mode``): the texture's u mode.
+    """
+    data = np.ascontiguousarray(tex.data)
+    bitmap = mi.Bitmap(data, mi.Bitmap.PixelFormat.Y if data.shape[2] == 1 else mi.Bitmap.PixelFormat.RGB)
+    bitmap.set_srgb_gamma(tex.encoding == "srgb" and data.dtype == np.uint8)
+    d = {"type": "bitmap", "bitmap": bitmap, "raw": data.shape[2] == 1 or tex.encoding != "srgb",
+         "filter_type": tex.filter, "wrap_mode": tex.wrap_u}
+    if not np.array_equal(tex.uv_transform, np.eye(3)):
+        d["to_uv"] = mi.ScalarTransform3f(np.asarray(tex.uv_transform, float).tolist())
+    return d
+
+
+def _value(value) -> dict:
+    from ..scene.asset_data import Texture
+
+    if isinstance(value, Texture):
+        return bitmap_texture(value)
+    if isinstance(value, (int, float)):
+        return {"type": "rgb", "value": [float(value)] * 3}
+    return {"type": "rgb", "value": [float(c) for c in value]}
+
+
+def material_dicts(mat: PrincipledMaterial, vertex_colors: bool) -> tuple[dict, dict | None]:
+    """The BSDF and the area emitter (or ``None``) of a part's material.
+
+    The base colour as a ``diffuse`` reflectance (or the ``vertex_color``
+    attribute when the part has vertex colours and a constant base colour),
+    ``mask`` for an opacity below 1, ``twosided`` for a double-sided material.
+    """
+    from ..scene.asset_data import Texture
+
+    reflectance = {"type": "mesh_attribute", "name": "vertex_color"} if vertex_colors else _value(mat.base_color)
+    bsdf = {"type": "diffuse", "reflectance": reflectance}
+    if mat.double_sided:
+        bsdf = {"type": "twosided", "bsdf": bsdf}
+    if isinstance(mat.opacity, Texture) or mat.opacity < 1.0:
+        opacity = bitmap_texture(mat.opacity) if isinstance(mat.opacity, Texture) else {"type": "rgb", "value": [float(mat.opacity)] * 3}
+        bsdf = {"type": "mask", "opacity": opacity, "bsdf": bsdf}
+    emitter = None if mat.emission is None else {"type": "area", "radiance": _value(mat.emission)}
+    return bsdf, emitter
+
+
+def _mesh(name: str, part: MeshPart, bsdf, emitter, matrix: np.ndarray | None, base_color) -> mi.Mesh:
+    """An ``mi.Mesh`` of ``part`` (``matrix``: world-space vertices, for a part that cannot be instanced)."""
+    positions, normals = part.positions, part.normals
+    if matrix is not None:
+        linear = matrix[:3, :3]
+        positions = positions @ linear.T + matrix[:3, 3]
+        if normals is not None:
+            normals = normals @ np.linalg.inv(linear)
+            normals = normals / np.linalg.norm(normals, axis=1, keepdims=True)
+    props = mi.Properties()
+    props["bsdf"] = bsdf if isinstance(bsdf, mi.BSDF) else mi.load_dict(bsdf)
+    if emitter is not None:
+        props["emitter"] = mi.load_dict(emitter)
+    mesh = mi.Mesh(name, len(positions), len(part.faces), props, has_vertex_normals=normals is not None,
+                   has_vertex_texcoords=part.uv0 is not None)
+    params = mi.traverse(mesh)
+    params["vertex_positions"] = mi.Float(np.ascontiguousarray(positions, np.float32).ravel())
+    params["faces"] = mi.UInt32(np.ascontiguousarray(part.faces, np.uint32).ravel())
+    if normals is not None:
+        params["vertex_normals"] = mi.Float(np.ascontiguousarray(normals, np.float32).ravel())
+    if part.uv0 is not None:
+        params["vertex_texcoords"] = mi.Float(np.ascontiguousarray(part.uv0, np.float32).ravel())
+    params.update()
+    if base_color is not None:
+        colors = np.asarray(part.colors, np.float64) * np.asarray(base_color, np.float64)
+        mesh.add_attribute("vertex_color", 3, mi.Float(np.ascontiguousarray(colors, np.float32).ravel()))
+    return mesh
+
+
+def add_asset(d: dict, instance_id: int, asset: Asset, to_world: np.ndarray, override_bsdf: dict | None = None) -> None:
+    """Put an asset into the scene dict ``d``: its ``shapegroup`` and the ``instance`` ``obj<N>`` placing it.
+
+    Parameters
+    ----------
+    d : dict
+        The Mitsuba scene dict being built.
+    instance_id : int
+        The object's instance id N.
+    asset : render.scene.asset_data.Asset
+    to_world : ndarray (4, 4)
+        The asset frame -> world (the object's placement).
+    override_bsdf : dict, optional
+        A BSDF that replaces every material of the file (the object's ``material``).
+    """
+    from ..scene.asset_data import PrincipledMaterial
+    from .scene_builder import shape_key
+
+    default = PrincipledMaterial()
+    group, emitting = {"type": "shapegroup"}, 0
+    made = {}
+    for k, part in enumerate(asset.parts):
+        mat = asset.materials[part.material] if part.material is not None else default
+        constant = not hasattr(mat.base_color, "data")
+        colors = part.colors is not None and constant and override_bsdf is None
+        if override_bsdf is not None:
+            bsdf, emitter = override_bsdf, None
+        else:
+            bsdf, emitter = material_dicts(mat, colors)
+        cache = (part.material, colors)
+        if cache not in made:  # one BSDF object per material: shared by its parts
+            made[cache] = mi.load_dict(bsdf)
+        base = (mat.base_color if not isinstance(mat.base_color, (int, float)) else (mat.base_color,) * 3) if colors else None
+        if emitter is None:
+            group[f"part{k}"] = _mesh(f"{shape_key(instance_id)}_part{k}", part, made[cache], None, None, base)
+        else:
+            key = emitter_key(instance_id, emitting)
+            d[key] = _mesh(key, part, made[cache], emitter, to_world, base)
+            emitting += 1
+    if len(group) > 1:
+        d[f"{shape_key(instance_id)}_group"] = group_obj = mi.load_dict(group)
+        d[shape_key(instance_id)] = {"type": "instance", "shape": group_obj,
+                                     "to_world": mi.ScalarTransform4f(np.asarray(to_world, float).tolist())}

@@ -37,6 +37,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from ..io.images import write_png
+from ..scene.bop_models import diameter
 from . import masks
 
 if TYPE_CHECKING:
@@ -129,19 +130,6 @@ def model_ply(mesh_mm: trimesh.Trimesh) -> bytes:
     from trimesh.exchange.ply import export_ply
 
     return export_ply(mesh_mm, encoding="ascii", vertex_normal=True)
-
-
-def diameter(vertices: np.ndarray) -> float:
-    """The largest distance between two vertices (BOP's model diameter), found among the convex hull's."""
-    from scipy.spatial import ConvexHull, QhullError
-    from scipy.spatial.distance import pdist
-
-    v = np.asarray(vertices, float)
-    try:
-        v = v[ConvexHull(v).vertices]
-    except QhullError:  # flat or degenerate: every vertex is a candidate
-        pass
-    return float(pdist(v).max()) if len(v) > 1 else 0.0
 
 
 def model_info(mesh_mm: trimesh.Trimesh) -> dict:

@@ -220,8 +220,13 @@ def _ply_binary(body: bytes, elements, n_vertex: int, order: str) -> Optional[st
 
 
 # ---------------------------------------------------------------- OBJ
-def obj_problem(path: Path) -> Optional[str]:
-    """Check a Wavefront OBJ mesh: text, vertices, faces and their indices."""
+def obj_problem(path: Path, relative_indices: bool = False) -> Optional[str]:
+    """Check a Wavefront OBJ mesh: text, vertices, faces and their indices.
+
+    ``relative_indices``: accept negative (relative) indices, as the OBJ
+    specification does (``shape = "asset"`` reads the file itself;
+    Mitsuba's reader, behind ``shape = "mesh"``, does not take them).
+    """
     data = path.read_bytes()
     if b"\x00" in data[:1 << 16]:
         return "not a text OBJ file (binary data)"
@@ -263,9 +268,11 @@ def obj_problem(path: Path) -> Optional[str]:
                         i = int(part)
                     except ValueError:
                         return f"line {n}: bad face vertex '{corner}'"
-                    if i < 0:  # Mitsuba's OBJ reader takes neither relative indices nor forward references
+                    if i < 0 and not relative_indices:  # Mitsuba's OBJ reader takes neither relative indices nor forward references
                         return f"line {n}: face vertex '{corner}': negative (relative) indices are not supported"
-                    if i == 0 or i > counts[what]:
+                    if i < 0 and -i <= counts[what]:
+                        continue
+                    if i <= 0 or i > counts[what]:
                         return f"line {n}: face vertex '{corner}' refers to {what} {i}, but only {counts[what]} are defined before it"
             faces += 1
     if counts["v"] == 0:

@@ -255,11 +255,13 @@ def _write_models(root: Path, records: list[dict], scene) -> list[str]:
     varied = {key[len("scene.objects."):-len(".scale")] for r in records for key in r.get("sampled", {})
               if key.startswith("scene.objects.") and key.endswith(".scale")}
     info = {}
-    for iid, obj in enumerate(scene.objects, start=1):
-        if obj.shape in geometry.POLYGONAL and obj.name not in varied:
+    ids = bop.obj_ids((obj.name, iid, obj.file if obj.shape == "asset" else None) for iid, obj in enumerate(scene.objects, start=1))
+    for obj in scene.objects:
+        obj_id = ids[obj.name]
+        if obj.shape in geometry.POLYGONAL and obj.name not in varied and str(obj_id) not in info:  # one model per asset file
             mesh = bop.model_mm(geometry.model_mesh(obj))
-            _write_if_changed(root / "models" / f"obj_{iid:06d}.ply", bop.model_ply(mesh).decode("ascii"))
-            info[str(iid)] = bop.model_info(mesh)
+            _write_if_changed(root / "models" / f"obj_{obj_id:06d}.ply", bop.model_ply(mesh).decode("ascii"))
+            info[str(obj_id)] = bop.model_info(mesh)
     if info:
         _write_if_changed(root / "models" / "models_info.json", _json_text(info))
     skipped = sorted(varied & {o.name for o in scene.objects if o.shape in geometry.POLYGONAL})

@@ -9,7 +9,7 @@ folder is one BOP scene: its images are ``frames/<im_id>.png``, depth
 * ``scene_gt.json``: per image id (the frame index, a string), one entry
   per scene object in instance-id order (``gt_id = id - 1``):
   ``cam_R_m2c`` (row-major 3x3), ``cam_t_m2c`` (mm), ``obj_id`` (the
-  instance id). ``X_c = R_m2c X_m + t_m2c`` with ``X_m`` in the model
+  instance id; with assets, the asset file's id, :func:`obj_ids`). ``X_c = R_m2c X_m + t_m2c`` with ``X_m`` in the model
   frame of :mod:`render.labels.geometry`, in mm.
 * ``scene_gt_info.json``: per image and gt, ``bbox_obj``, ``bbox_visib``
   (``[x, y, w, h]`` as BOP's ``calc_2d_bbox`` makes them: ``w = x_max -
@@ -56,13 +56,61 @@ def bop_box(box) -> list[int]:
     return [x, y, w - 1, h - 1]
 
 
+def obj_ids(objects) -> dict[str, int]:
+    """The BOP ``obj_id`` of each scene object.
+
+    Without assets it is the instance id. With assets, one asset file is one
+    ``obj_id`` however many objects show it: a BOP model's own id
+    (``obj_000005.ply`` -> 5, :func:`render.scene.ply_asset.bop_obj_id`),
+    else the next id not taken by a BOP model, the files in sorted order;
+    the other objects follow, numbered after the largest asset id in
+    instance-id order.
+
+    Parameters
+    ----------
+    objects : iterable of (name, instance id, asset file or None)
+        Every object of every frame (names may repeat).
+    """
+    from ..scene.ply_asset import bop_obj_id
+
+    objects = list(objects)
+    files = sorted({str(f) for _, _, f in objects if f})
+    if not files:
+        return {name: iid for name, iid, _ in objects}
+    file_ids = {f: bop_obj_id(f) for f in files}
+    taken, next_id = {i for i in file_ids.values() if i is not None}, 1
+    for f in files:
+        if file_ids[f] is None:
+            while next_id in taken:
+                next_id += 1
+            file_ids[f] = next_id
+            taken.add(next_id)
+    out, last = {}, max(file_ids.values())
+    for name, _, f in sorted(objects, key=lambda o: o[1]):
+        if name in out:
+            continue
+        if f:
+            out[name] = file_ids[str(f)]
+        else:
+            last += 1
+            out[name] = last
+    return out
+
+
+def block_obj_ids(frames: dict) -> dict[str, int]:
+    """:func:`obj_ids` of the objects of ``{im_id: objects block}``."""
+    return obj_ids((name, o["id"], o.get("asset", {}).get("file")) for _, block in sorted(frames.items())
+                   for name, o in block.items())
+
+
 def scene_gt(frames: dict) -> dict:
-    """``scene_gt.json`` of ``{im_id: objects block}`` (:func:`render.labels.objects.objects_block`)."""
+    """``scene_gt.json`` of ``{im_id: objects block}`` (:func:`render.labels.objects.objects_block`); ``obj_id`` from :func:`obj_ids`."""
+    ids = block_obj_ids(frames)
     out = {}
     for im_id, block in sorted(frames.items()):
         out[str(im_id)] = [{"cam_R_m2c": np.asarray(o["R_m2c"], float).ravel().tolist(),
                             "cam_t_m2c": (np.asarray(o["t_m2c"], float) * MM_PER_M).tolist(),
-                            "obj_id": o["id"]} for o in sorted(block.values(), key=lambda o: o["id"])]
+                            "obj_id": ids[name]} for name, o in sorted(block.items(), key=lambda item: item[1]["id"])]
     return out
 
 

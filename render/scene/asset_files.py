@@ -102,14 +102,14 @@ def load_texture(path: Path, what: str, encoding: Literal["srgb", "linear"], cha
 def _channels(im, channel: Optional[str]) -> np.ndarray:
     """(H, W, C) texels of a Pillow image: uint8, or float32 in [0, 1] for 16-bit grey images."""
     if channel is None:
-        return np.asarray(im.convert("RGB"), np.uint8)
+        return np.array(im.convert("RGB"), np.uint8)  # a writable copy: nanobind (mi.Bitmap) refuses read-only arrays
     if im.mode in ("I;16", "I;16B", "I;16L", "I"):  # 16-bit data (height maps): kept at full precision
         return (np.asarray(im, np.float64) / 65535.0).astype(np.float32)[:, :, None]  # Pillow reads 16-bit PNG as I;16 or I
     if channel == "A|L":
         channel = "A" if "A" in im.getbands() else "L"
     if channel == "L":
-        return np.asarray(im.convert("L"), np.uint8)[:, :, None]
+        return np.array(im.convert("L"), np.uint8)[:, :, None]
     if channel == "A" and "A" not in im.getbands():
         raise ValueError("the image has no alpha channel")
     rgba = im.convert("RGBA")
-    return np.asarray(rgba.getchannel(channel), np.uint8)[:, :, None]
+    return np.array(rgba.getchannel(channel), np.uint8)[:, :, None]

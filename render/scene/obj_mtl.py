@@ -101,11 +101,8 @@ def read_obj(path: str | Path, units: str = "m") -> Asset:
     scale = units_scale(units)
     if not path.is_file():
         raise AssetError(f"no such file {path}")
-    problem = obj_problem(path, relative_indices=True)
-    if problem:
-        raise AssetError(problem)
     geo = _parse(path)
-    check_geometry(np.asarray(geo["v"], float)[:, :3] if geo["v"] else np.zeros((0, 3)))
+    check_geometry(geo["v"])
     library = {}
     for name in geo["mtllib"]:
         library.update(_read_mtl(path.parent / name, name, scale))
@@ -122,85 +119,166 @@ def read_obj(path: str | Path, units: str = "m") -> Asset:
     return Asset(file=path, sha256=sha256_of(path), units=units, parts=parts, materials=materials)
 
 
+class _Refused(Exception):
+    """The fast reading found the file broken: :func:`obj_problem` says how, line by line."""
+
+
 def _parse(path: Path) -> dict:
-    """Vertices, texture coordinates, normals and faces (corner index triples, 0-based, -1: none) by (node, material)."""
+    """Vertices, texture coordinates, normals and faces (corner index triples, 0-based, -1: none) by (node, material).
+
+    One pass over the lines sorts them by kind; numbers are then converted
+    in bulk by numpy. Anything it cannot take (a word that is not a number,
+    an index out of range, a face of fewer than 3 corners) is reported by
+    :func:`render.scene.assets.obj_problem`, which walks the file line by
+    line and names the line (the messages of ``shape = "mesh"``).
+    """
     data = path.read_bytes()
+    if b"\x00" in data[:1 << 16]:
+        raise AssetError("not a text OBJ file (binary data)")
     try:
         text = data.decode("utf-8")
     except UnicodeDecodeError:
         text = data.decode("latin-1")
-    v, vt, vn, mtllib = [], [], [], []
-    corners, sizes, face_key = [], [], []
+    rows = {"v": [], "vt": [], "vn": []}
+    kinds = {"v": 0, "vt": 1, "vn": 2, "f": 3}
+    sequence = []  # the kind of every v, vt, vn and f line, in file order: the counts before each face
+    faces, face_key, mtllib = [], [], []
     keys, key_index = [], {}
     obj_name = group = material = None
+    current = None  # the (node, material) key index of the faces that follow (None: to be looked up)
+    stem = path.stem
     for line in text.splitlines():
-        words = line.split()
+        words = line.split(None, 1)
         if not words:
             continue
-        kind = words[0]
-        if kind == "v":
-            v.append([float(w) for w in words[1:]])
-        elif kind == "vt":
-            vt.append([float(w) for w in words[1:3]] + [0.0] * (2 - len(words[1:3])))
-        elif kind == "vn":
-            vn.append([float(w) for w in words[1:4]])
-        elif kind == "f":
-            counts = (len(v), len(vt), len(vn))
-            for corner in words[1:]:
-                ids = corner.split("/") + ["", ""]
-                corners.append(tuple(_index(ids[i], counts[i]) for i in range(3)))
-            sizes.append(len(words) - 1)
-            key = (group or obj_name or path.stem, material)
-            if key not in key_index:
-                key_index[key] = len(keys)
-                keys.append(key)
-            face_key.append(key_index[key])
+        kind, rest = words[0], (words[1] if len(words) > 1 else "")
+        if kind in kinds:
+            sequence.append(kinds[kind])
+            if kind == "f":
+                faces.append(rest)
+                if current is None:
+                    key = (group or obj_name or stem, material)
+                    current = key_index.setdefault(key, len(keys))
+                    if current == len(keys):
+                        keys.append(key)
+                face_key.append(current)
+            else:
+                rows[kind].append(rest)
         elif kind == "usemtl":
-            material = " ".join(words[1:]) or None
+            material, current = rest.strip() or None, None
         elif kind == "mtllib":
-            mtllib.extend(n for n in _file_names(line) if n not in mtllib)
+            mtllib.extend(n for n in _file_names(rest) if n not in mtllib)
         elif kind == "o":
-            obj_name, group = " ".join(words[1:]) or None, None
+            obj_name, group, current = rest.strip() or None, None, None
         elif kind == "g":
-            group = " ".join(words[1:]) or None
-    return {"v": v, "vt": vt, "vn": vn, "mtllib": mtllib, "corners": np.array(corners, np.int64).reshape(-1, 3),
-            "sizes": np.array(sizes, np.int64), "face_key": np.array(face_key, np.int64), "keys": keys}
+            group, current = rest.strip() or None, None
+    codes = np.array(sequence, np.int8)
+    is_face = codes == 3
+    face_counts = np.stack([np.cumsum(codes == k)[is_face] for k in range(3)], axis=1)
+    try:
+        v, v_length = _numbers_of(rows["v"], (3, 4, 6))
+        vt, _ = _numbers_of(rows["vt"], (1, 2, 3))
+        vn, _ = _numbers_of(rows["vn"], (3,))
+        sizes, corners = _corners(faces, face_counts)
+    except (_Refused, ValueError):
+        raise AssetError(obj_problem(path, relative_indices=True) or "not a Wavefront OBJ file this reader understands") from None
+    if not len(v):
+        raise AssetError("OBJ file without vertices")
+    if not len(faces):
+        raise AssetError("OBJ file without faces")
+    colours = v[:, 3:6] if (v_length == 6).all() else None  # x y z r g b on every line (x y z w has no colour)
+    return {"v": v[:, :3], "rgb": colours, "vt": _padded(vt, 2), "vn": vn, "mtllib": mtllib,
+            "corners": corners, "sizes": sizes, "face_key": np.array(face_key, np.int64), "keys": keys}
 
 
-def _index(word: str, count: int) -> int:
-    """0-based index of an OBJ corner index (1-based, or negative: relative to the ``count`` defined so far); -1 if empty."""
-    if not word:
-        return -1
-    i = int(word)
-    return i - 1 if i > 0 else count + i
+def _numbers_of(rows: list[str], counts: tuple) -> tuple[np.ndarray, np.ndarray]:
+    """N lines of numbers, each one of ``counts`` long, as (N, longest) float64 (shorter lines padded with 0) and each line's length."""
+    if not rows:
+        return np.zeros((0, max(counts))), np.zeros(0, np.int64)
+    per_row = np.array([len(r.split()) for r in rows])
+    if not np.isin(per_row, counts).all():
+        raise _Refused
+    if (per_row == per_row[0]).all():
+        out = np.array(" ".join(rows).split(), np.float64).reshape(len(rows), per_row[0])
+    else:  # lines of different lengths (x y z beside x y z w): one at a time
+        width = int(per_row.max())
+        out = np.array([[float(w) for w in r.split()] + [0.0] * (width - n) for r, n in zip(rows, per_row)], np.float64)
+    if not np.isfinite(out).all():
+        raise _Refused
+    return out, per_row
 
 
-def _file_names(line: str) -> list[str]:
-    """The file names of an ``mtllib`` line (space-separated; a whole remainder ending in .mtl when it has spaces)."""
-    rest = line.split(None, 1)[1].strip() if len(line.split(None, 1)) > 1 else ""
+def _padded(values: np.ndarray, width: int) -> np.ndarray:
+    """``vt`` rows as (u, v): a missing v is 0, a w dropped."""
+    out = np.zeros((len(values), width))
+    out[:, :min(width, values.shape[1])] = values[:, :width]
+    return out
+
+
+def _corners(faces: list[str], counts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Polygon sizes and their corners' (v, vt, vn) indices, 0-based (-1: none), every index checked."""
+    if not faces:
+        return np.zeros(0, np.int64), np.zeros((0, 3), np.int64)
+    tokens = " ".join(faces).split()
+    sizes = np.array([len(f.split()) for f in faces], np.int64)
+    if (sizes < 3).any():
+        raise _Refused
+    counts = np.repeat(counts, sizes, axis=0)
+    n_slash, double = tokens[0].count("/"), "//" in tokens[0]
+    fields = {(0, False): [0], (1, False): [0, 1], (2, True): [0, 2], (2, False): [0, 1, 2]}.get((n_slash, double))
+    if fields and all(t.count("/") == n_slash and ("//" in t) == double for t in tokens):  # one corner form: all at once
+        ints = np.array(" ".join(tokens).replace("//", " ").replace("/", " ").split(), np.int64)
+        raw = np.zeros((len(tokens), 3), np.int64)
+        raw[:, fields] = ints.reshape(len(tokens), len(fields))
+        return sizes, _resolved(raw, counts)
+    # corner forms mixed within the file: one corner at a time
+    return sizes, _resolved(np.array([_corner(t) for t in tokens], np.int64), counts)
+
+
+def _corner(token: str) -> tuple[int, int, int]:
+    parts = (token.split("/") + ["", ""])[:3]
+    return tuple(int(p) if p else 0 for p in parts)
+
+
+def _resolved(raw: np.ndarray, counts: np.ndarray) -> np.ndarray:
+    """1-based or negative (relative) OBJ indices -> 0-based, 0 (absent) -> -1; a missing vertex index or one out of range refused.
+
+    ``counts`` are the v, vt, vn defined before each corner's face (OBJ has
+    no forward references).
+    """
+    present = raw != 0
+    out = np.where(raw > 0, raw - 1, counts + raw)
+    if not present[:, 0].all() or (present & ((out < 0) | (out >= counts))).any():
+        raise _Refused
+    out[~present] = -1
+    return out
+
+
+def _file_names(rest: str) -> list[str]:
+    """The file names of an ``mtllib`` line (space-separated; the whole remainder when it is one name with spaces)."""
+    rest = rest.strip()
     names = rest.split()
     return names if all(n.lower().endswith(".mtl") for n in names) else [rest]
 
 
 def _parts(geo: dict, scale: float, material_index: dict, stem: str) -> list[MeshPart]:
-    v = np.asarray(geo["v"], np.float64)
-    colours = srgb_to_linear(np.clip(v[:, 3:6], 0.0, 1.0)) if v.shape[1] == 6 else None
-    vt = np.asarray(geo["vt"], np.float64).reshape(-1, 2)
-    vn = np.asarray(geo["vn"], np.float64).reshape(-1, 3)
+    v = geo["v"]
+    colours = None if geo["rgb"] is None else srgb_to_linear(np.clip(geo["rgb"], 0.0, 1.0))
+    vt, vn = geo["vt"], geo["vn"]
     tri, poly = fan(geo["sizes"])
     tri_key = geo["face_key"][poly]
+    order = np.argsort(tri_key, kind="stable")  # the triangles of each (node, material), in file order
+    bounds = np.searchsorted(tri_key[order], np.arange(len(geo["keys"]) + 1))
     per_node: dict = {}
     for node, _ in geo["keys"]:
         per_node[node] = per_node.get(node, 0) + 1
     seen: dict = {}
     parts = []
     for k, (node, mat_name) in enumerate(geo["keys"]):
-        corner_ids = tri[tri_key == k]
+        corner_ids = tri[order[bounds[k]:bounds[k + 1]]]
         if not len(corner_ids):
             continue
-        triples = geo["corners"][corner_ids.ravel()]
-        unique, inverse = np.unique(triples, axis=0, return_inverse=True)
-        faces = inverse.reshape(-1, 3).astype(np.int64)
+        unique, faces = _distinct(geo["corners"][corner_ids.ravel()], len(v), len(vt), len(vn))
         uv = normals = None
         if (unique[:, 1] >= 0).all():
             uv = vt[unique[:, 1]].copy()
@@ -212,12 +290,23 @@ def _parts(geo: dict, scale: float, material_index: dict, stem: str) -> list[Mes
         k_in_node = seen.get(node, 0)
         seen[node] = k_in_node + 1
         parts.append(MeshPart(name=node if per_node[node] == 1 else f"{node}.{k_in_node}", node=node,
-                              node_to_asset=np.eye(4), positions=v[unique[:, 0], :3] * scale, faces=faces,
+                              node_to_asset=np.eye(4), positions=v[unique[:, 0]] * scale, faces=faces,
                               normals=normals, uv0=uv, colors=None if colours is None else colours[unique[:, 0]],
                               material=None if mat_name is None else material_index[mat_name]))
     if not parts:
         raise AssetError("OBJ file without faces")
     return parts
+
+
+def _distinct(triples: np.ndarray, nv: int, nt: int, nn: int) -> tuple[np.ndarray, np.ndarray]:
+    """The distinct (v, vt, vn) corners (one vertex each) and the triangles as indices into them, shape (T, 3)."""
+    if nv * (nt + 1) * (nn + 1) < 2 ** 62:  # one int64 key per corner: a 1-D unique, much faster than rows
+        key = (triples[:, 0] * (nt + 1) + triples[:, 1] + 1) * (nn + 1) + triples[:, 2] + 1
+        _, first, inverse = np.unique(key, return_index=True, return_inverse=True)
+        unique = triples[first]
+    else:
+        unique, inverse = np.unique(triples, axis=0, return_inverse=True)
+    return unique, inverse.reshape(-1, 3).astype(np.int64)
 
 
 # ---------------------------------------------------------------- MTL

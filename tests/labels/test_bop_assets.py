@@ -121,3 +121,15 @@ def test_scene_gt_poses_reproduce_the_masks(dataset):
     # the masks come from ray casts at the same pixel centres: only centres on a triangle's edge may differ
     # (float32 in the renderer), so the IoU is 1 up to a few boundary pixels
     assert min(ious) >= 0.98, ious
+
+
+def test_obj_id_rule():
+    """DESIGN's rule: a BOP model keeps its id, another asset file takes its rank among the files (skipping the BOP
+    models' ids), one file one id; the other objects come after the largest asset id; without assets, the instance id."""
+    from render.labels.bop import obj_ids
+
+    objects = [("table", 1, None), ("cup/0", 2, "a/cup.glb"), ("duck", 3, "m/obj_000002.ply"), ("cup/1", 4, "a/cup.glb"),
+               ("can", 5, "b/can.obj"), ("ball", 6, None), ("duck", 3, "m/obj_000002.ply")]
+    # sorted files: a/cup.glb, b/can.obj, m/obj_000002.ply -> 1, 3 (2 is the BOP model's), 2
+    assert obj_ids(objects) == {"table": 4, "cup/0": 1, "duck": 2, "cup/1": 1, "can": 3, "ball": 5}
+    assert obj_ids([("crate", 1, None), ("ball", 2, None)]) == {"crate": 1, "ball": 2}

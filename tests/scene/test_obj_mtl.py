@@ -191,3 +191,30 @@ def test_bad_files(tmp_path):
     with pytest.raises(AssetError) as e:
         read_obj(tmp_path / "x.obj", "inch")
     assert str(e.value) == "units: must be one of m, cm, mm (got 'inch')"
+
+
+def test_vertex_colours_and_weights(tmp_path):
+    """``v x y z r g b`` colours are sRGB-decoded (colour-science's IEC 61966-2-1); ``v x y z w`` keeps x, y, z."""
+    import colour
+
+    rgb = np.array([[0.5, 0.25, 1.0], [0.0, 0.04, 0.9], [0.2, 0.7, 0.3]])
+    xyz = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.5]])
+    (tmp_path / "c.obj").write_text("".join(f"v {' '.join(map(str, p))} {' '.join(map(str, c))}\n" for p, c in zip(xyz, rgb)) + "f 1 2 3\n")
+    part = read_obj(tmp_path / "c.obj").parts[0]
+    order = np.lexsort(part.positions.T[::-1])  # the part's vertices are the distinct corners, in any order
+    np.testing.assert_allclose(part.positions[order], xyz[np.lexsort(xyz.T[::-1])], rtol=1e-15)
+    np.testing.assert_allclose(part.colors[order], colour.cctf_decoding(rgb[np.lexsort(xyz.T[::-1])], function="sRGB"), rtol=1e-12)
+    (tmp_path / "w.obj").write_text("v 0 0 0 1\nv 1 0 0\nv 0 1 0 0.5\nf 1 2 3\n")
+    part = read_obj(tmp_path / "w.obj").parts[0]
+    assert part.colors is None and np.ptp(part.positions, axis=0).tolist() == [1.0, 1.0, 0.0]
+
+
+def test_mixed_corner_forms(tmp_path):
+    """``v`` and ``v/vt/vn`` corners in one file (read one corner at a time): the same triangles as trimesh's."""
+    (tmp_path / "m.obj").write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nv 1 1 0\nvt 0 0\nvt 1 0\nvt 0 1\nvn 0 0 1\n"
+                                    "f 1 2 3\nf 2/2/1 4/1/1 3/3/1\nf 1/1 2/2 -2/3\n")
+    part = read_obj(tmp_path / "m.obj").parts[0]
+    ref = trimesh.load(tmp_path / "m.obj", process=False, force="mesh")
+    np.testing.assert_allclose(_areas(part.positions, part.faces), _areas(ref.vertices, ref.faces), rtol=1e-12)
+    assert part.uv0 is None and part.normals is None  # not every corner has a vt and a vn
+    assert len(part.positions) == 9  # the distinct corners: three alone, three with vt and vn, three with vt only

@@ -85,16 +85,21 @@ class _Reader:
                 data = path.read_bytes()
                 self._check_glb(data)
                 try:
+                    schema_types(json.loads(data[20:20 + struct.unpack("<I", data[12:16])[0]].decode("utf-8")))
                     self.g = pygltflib.GLTF2.load_from_bytes(data)
+                except AssetError:
+                    raise
                 except (ValueError, KeyError, TypeError, UnicodeDecodeError, struct.error) as e:
                     raise AssetError(f"not a valid GLB file ({_reason(e)})")
             else:
                 try:
                     text = path.read_bytes().decode("utf-8-sig")
-                    json.loads(text)  # pygltflib's own reader gives no position for a syntax error
+                    schema_types(json.loads(text))  # pygltflib's own reader names neither the place of a syntax error nor of a wrong type
                     self.g = pygltflib.GLTF2.gltf_from_json(text)
                 except UnicodeDecodeError:
                     raise AssetError("not a glTF file (not UTF-8 JSON text)")
+                except AssetError:
+                    raise
                 except json.JSONDecodeError as e:
                     raise AssetError(f"not a glTF file (JSON syntax error at line {e.lineno}, column {e.colno})")
                 except (ValueError, KeyError, TypeError, AttributeError) as e:
@@ -345,6 +350,39 @@ class _Reader:
                     raise AssetError(f"{xkey}.texCoord: only 0 and 1 are read, got {transform['texCoord']!r}")
                 fields["texcoord"] = transform["texCoord"]
         return rgba, fields
+
+
+#: glTF properties whose schema type is an integer (indices, counts, enums), wherever they appear
+_INTEGER_KEYS = frozenset({"scene", "mesh", "camera", "skin", "buffer", "bufferView", "byteOffset", "byteLength", "byteStride",
+                           "componentType", "count", "index", "source", "sampler", "material", "indices", "mode", "texCoord",
+                           "magFilter", "minFilter", "wrapS", "wrapT", "POSITION", "NORMAL", "TANGENT", "TEXCOORD_0",
+                           "TEXCOORD_1", "COLOR_0"})
+#: glTF properties (below the top level: ``nodes`` there is the array of nodes) whose schema type is an array of integers
+_INTEGER_ARRAYS = frozenset({"children", "nodes"})
+
+
+def schema_types(doc, key: str = "") -> None:
+    """Refuse the values whose JSON type breaks the glTF schema for the properties the reader uses.
+
+    pygltflib converts a string where an integer belongs with ``int()`` (or
+    keeps it), so a file with ``"mesh": "zero"`` would fail later without a
+    place; this names the place: ``nodes[0].mesh: must be an integer``.
+    """
+    if isinstance(doc, dict):
+        for k, v in doc.items():
+            where = f"{key}.{k}" if key else str(k)
+            if k == "extras":
+                continue
+            if k in _INTEGER_KEYS and not _is_int(v) and not (k == "indices" and key.endswith(".sparse")):  # a sparse accessor's is an object
+                raise AssetError(f"{where}: must be an integer (the glTF schema), got {v!r}")
+            if key and k in _INTEGER_ARRAYS and isinstance(v, list) and not all(_is_int(x) for x in v):
+                raise AssetError(f"{where}: must be an array of integers (the glTF schema), got {v!r}")
+            schema_types(v, where)
+    elif isinstance(doc, list):
+        for i, v in enumerate(doc):
+            schema_types(v, f"{key}[{i}]")
+    if not key and not isinstance(doc, dict):
+        raise AssetError("not a glTF file (its JSON is not an object)")
 
 
 def texture_transform(offset, rotation: float, scale) -> np.ndarray:

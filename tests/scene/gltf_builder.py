@@ -43,7 +43,7 @@ class Builder:
         view = self._view(a.tobytes(), pg.ELEMENT_ARRAY_BUFFER if indices else pg.ARRAY_BUFFER)
         acc = pg.Accessor(bufferView=view, componentType=_COMPONENTS[a.dtype], count=len(a), type=_TYPES[width],
                           normalized=normalized or None)
-        if a.dtype == np.float32 and not indices:
+        if a.dtype == np.float32 and not indices and np.isfinite(a).all():
             acc.min = a.reshape(len(a), -1).min(axis=0).tolist()
             acc.max = a.reshape(len(a), -1).max(axis=0).tolist()
         self.g.accessors.append(acc)

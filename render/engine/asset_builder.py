@@ -36,7 +36,7 @@ import mitsuba as mi
 import numpy as np
 
 if TYPE_CHECKING:
-    from ..scene.asset_data import Asset, MeshPart, PrincipledMaterial, Texture
+    from ..scene.asset_data import Asset, MeshPart, PrincipledMaterial
 
 _EMITTER = re.compile(r"^obj(\d+)_emitter\d+$")
 
@@ -52,51 +52,26 @@ def emitter_instance(shape_id: str) -> int:
     return int(m.group(1)) if m else 0
 
 
-def bitmap_texture(tex: Texture) -> dict:
-    """A Mitsuba ``bitmap`` texture of a :class:`Texture`: its texels, transfer function, wrap, filter and uv transform.
-
-    uint8 sRGB data is decoded by Mitsuba (``raw = False`` with the
-    bitmap marked sRGB); linear data (uint8 or float) is used as it is. One
-    wrap mode for both axes (Mitsuba's ``wrap_mode``): the texture's u mode.
-    """
-    data = np.ascontiguousarray(tex.data)
-    bitmap = mi.Bitmap(data, mi.Bitmap.PixelFormat.Y if data.shape[2] == 1 else mi.Bitmap.PixelFormat.RGB)
-    bitmap.set_srgb_gamma(tex.encoding == "srgb" and data.dtype == np.uint8)
-    d = {"type": "bitmap", "bitmap": bitmap, "raw": data.shape[2] == 1 or tex.encoding != "srgb",
-         "filter_type": tex.filter, "wrap_mode": tex.wrap_u}
-    if not np.array_equal(tex.uv_transform, np.eye(3)):
-        d["to_uv"] = mi.ScalarTransform3f(np.asarray(tex.uv_transform, float).tolist())
-    return d
-
-
-def _value(value) -> dict:
-    from ..scene.asset_data import Texture
-
-    if isinstance(value, Texture):
-        return bitmap_texture(value)
-    if isinstance(value, (int, float)):
-        return {"type": "rgb", "value": [float(value)] * 3}
-    return {"type": "rgb", "value": [float(c) for c in value]}
+def _with_vertex_colors(bsdf: dict) -> dict:
+    """``bsdf`` with its ``principled`` base colour read from the mesh attribute ``vertex_color`` (a copy)."""
+    bsdf = dict(bsdf)
+    if bsdf["type"] == "principled":
+        bsdf["base_color"] = {"type": "mesh_attribute", "name": "vertex_color"}
+    else:
+        bsdf["bsdf"] = _with_vertex_colors(bsdf["bsdf"])
+    return bsdf
 
 
 def material_dicts(mat: PrincipledMaterial, vertex_colors: bool) -> tuple[dict, dict | None]:
-    """The BSDF and the area emitter (or ``None``) of a part's material.
+    """The BSDF and the area emitter (or ``None``) of a part's material (:mod:`render.engine.materials`).
 
-    The base colour as a ``diffuse`` reflectance (or the ``vertex_color``
-    attribute when the part has vertex colours and a constant base colour),
-    ``mask`` for an opacity below 1, ``twosided`` for a double-sided material.
+    With ``vertex_colors`` the ``principled`` base colour is the mesh
+    attribute ``vertex_color`` (vertex colours times the constant base colour).
     """
-    from ..scene.asset_data import Texture
+    from .materials import emitter_of, principled_bsdf
 
-    reflectance = {"type": "mesh_attribute", "name": "vertex_color"} if vertex_colors else _value(mat.base_color)
-    bsdf = {"type": "diffuse", "reflectance": reflectance}
-    if mat.double_sided:
-        bsdf = {"type": "twosided", "bsdf": bsdf}
-    if isinstance(mat.opacity, Texture) or mat.opacity < 1.0:
-        opacity = bitmap_texture(mat.opacity) if isinstance(mat.opacity, Texture) else {"type": "rgb", "value": [float(mat.opacity)] * 3}
-        bsdf = {"type": "mask", "opacity": opacity, "bsdf": bsdf}
-    emitter = None if mat.emission is None else {"type": "area", "radiance": _value(mat.emission)}
-    return bsdf, emitter
+    bsdf = principled_bsdf(mat)
+    return (_with_vertex_colors(bsdf) if vertex_colors else bsdf), emitter_of(mat)
 
 
 def _mesh(name: str, part: MeshPart, bsdf, emitter, matrix: np.ndarray | None, base_color) -> mi.Mesh:

@@ -59,7 +59,7 @@ def object_changes(before: Scene, after: Scene) -> dict:
         ma, mb = before.material_of(a), after.material_of(b)
         mat_changed = _differing(ma.model_dump(), mb.model_dump())
         if mat_changed:
-            colour_only = (mat_changed == {"color"} and mb.type in RECOLOURABLE_MATERIALS and b.shape != "chessboard"
+            colour_only = (mat_changed == {"color"} and mb.type in RECOLOURABLE_MATERIALS and b.shape not in ("chessboard", "asset")
                            and isinstance(ma.color, list) and isinstance(mb.color, list))
             if not colour_only:
                 raise KeyedError(f"scene.objects.{b.name}.material", f"{RELOAD} (only the RGB colour of a diffuse or plastic material can)")

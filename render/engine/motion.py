@@ -84,7 +84,8 @@ class MovingObjects:
                 corners = np.array([[(lo, hi)[c][i] for i, c in enumerate(bits)] for bits in itertools.product((0, 1), repeat=3)])
                 self.bbox_corners.append((corners, np.asarray(obj.velocity_mps, float)))
         keys = [key for _, _, key, _, _ in self._items]
-        keys += [key.replace("vertex_positions", "vertex_normals") for _, _, key, _, n in self._items if n is not None]
+        # a mesh's normals key is kept even when it has none: updating its positions looks it up
+        keys += [k for _, _, key, _, _ in self._items if (k := key.replace("vertex_positions", "vertex_normals")) != key and k in self.params]
         self.params.keep(keys)
         self._poses = {}
         self.time_s = 0.0

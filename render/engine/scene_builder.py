@@ -167,11 +167,11 @@ def build_dict(scene: Scene) -> dict:
 
 def _asset(d: dict, instance_id: int, obj, scene) -> None:
     """An asset object: its shapegroup and instance (:mod:`render.engine.asset_builder`), the file read once."""
-    from ..scene.asset_import import read_asset
+    from ..scene.asset_nodes import object_asset
     from .asset_builder import add_asset
 
     override = _bsdf(scene.material_of(obj), (1.0, 1.0)) if obj.replaces_materials else None
-    add_asset(d, instance_id, read_asset(obj.file, obj.units), object_to_world(obj), override)
+    add_asset(d, instance_id, object_asset(obj.file, obj.units, obj.node), object_to_world(obj), override)
 
 
 def _light(light):

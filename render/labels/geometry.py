@@ -59,9 +59,9 @@ def _file_mesh(path: str) -> trimesh.Trimesh:
 
 def _asset(obj: Object):
     """The object's asset, as the renderer reads it (:func:`render.scene.asset_import.read_asset`, cached)."""
-    from ..scene.asset_import import read_asset
+    from ..scene.asset_nodes import object_asset
 
-    return read_asset(obj.file, obj.units)
+    return object_asset(obj.file, obj.units, obj.node)
 
 
 def _half_extents(obj: Object) -> np.ndarray:

@@ -95,10 +95,13 @@ def objects_block(scene: Scene, cam: CameraModel, ids: np.ndarray, amodal: np.nd
 
 
 def asset_entry(obj) -> dict:
-    """An asset object's ``"asset"`` entry: ``{"file", "sha256", "units"}`` (the file as the scene resolved it)."""
+    """An asset object's ``"asset"`` entry: ``{"file", "sha256", "units"}`` (the file as the scene resolved it), and ``"node"`` for one node of it."""
     from ..scene.asset_import import read_asset
 
-    return {"file": str(obj.file), "sha256": read_asset(obj.file, obj.units).sha256, "units": obj.units}
+    entry = {"file": str(obj.file), "sha256": read_asset(obj.file, obj.units).sha256, "units": obj.units}
+    if obj.node is not None:
+        entry["node"] = obj.node
+    return entry
 
 
 def xml_objects_block(objects: list, cam: CameraModel, ids: np.ndarray) -> dict:

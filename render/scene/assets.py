@@ -353,7 +353,7 @@ def scene_problems(scene, overrides: Optional[dict] = None, config: Optional[str
     lines = []
     for i, obj in enumerate(scene.objects):
         if getattr(obj, "shape", None) == "asset":
-            lines += _asset_lines(obj, *origin(obj, i, "file"), origin(obj, i, "units"))
+            lines += _asset_lines(obj, *origin(obj, i, "file"), origin(obj, i, "units"), origin(obj, i, "node"))
         elif getattr(obj, "file", None):
             where, prefix = origin(obj, i, "file")
             items.append((where, f"{prefix}.file", obj.file))
@@ -377,15 +377,24 @@ def scene_problems(scene, overrides: Optional[dict] = None, config: Optional[str
     return lines
 
 
-def _asset_lines(obj, where, prefix: str, units_origin: tuple) -> list[str]:
+def _asset_lines(obj, where, prefix: str, units_origin: tuple, node_origin: tuple) -> list[str]:
     """The one line of an asset file that does not read (:func:`render.scene.asset_import.read_asset`).
 
     ``<file>: objects[i].file: '<asset>': <problem>``; a problem with the
-    units (a glTF file is metres) names ``objects[i].units`` instead.
+    units (a glTF file is metres) names ``objects[i].units`` instead, a
+    ``node`` the file does not have ``objects[i].node``.
     """
+    from .asset_data import AssetError
     from .asset_import import asset_problem as read_problem
+    from .asset_nodes import object_asset
 
     problem = read_problem(obj.file, obj.units)
+    if problem is None and obj.node is not None:
+        try:
+            object_asset(obj.file, obj.units, obj.node)
+        except AssetError as e:
+            node_where, node_prefix = node_origin
+            return [f"{node_where}: {node_prefix}.node: '{obj.file}': {e}"]
     if problem is None:
         return []
     if problem.startswith("units: "):

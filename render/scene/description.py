@@ -16,7 +16,10 @@ asset         ``file`` (.glb, .gltf, .obj or .ply, relative to the scene
               file), ``units`` ("m", "cm", "mm"): an imported asset with its
               own meshes and materials, in its own frame
               (:mod:`render.scene.asset_import`); ``material``, when given,
-              replaces every material of the file
+              replaces every material of the file; ``node`` takes one mesh
+              node of the file, in that node's frame; ``split = true``: one
+              object per mesh node, ``<name>/<node>`` (the loader expands it,
+              :mod:`render.scene.asset_nodes`)
 chessboard    ``inner_corners = [cols, rows]``, ``square_m``,
               ``border_squares``: a black-and-white calibration target in
               the local xy plane, normal +z, centred at the origin
@@ -64,15 +67,15 @@ SHAPE_FIELDS = {
     "disk": {"radius"},
     "cylinder": {"radius", "length"},
     "mesh": {"file"},
-    "asset": {"file", "units"},
+    "asset": {"file", "units", "split", "node"},
     "chessboard": {"inner_corners", "square_m", "border_squares"},
     "charuco": {"squares", "square_m", "marker_m", "dictionary", "border_squares"},
     "circles_grid": {"pattern", "spacing_m", "radius_m", "asymmetric", "margin_m"},
 }
-OPTIONAL_SHAPE_FIELDS = {"border_squares", "asymmetric", "margin_m", "units"}
+OPTIONAL_SHAPE_FIELDS = {"border_squares", "asymmetric", "margin_m", "units", "split", "node"}
 #: optional fields that are refused on a shape they do not apply to when not at their
 #: default (``border_squares`` predates the rule and is still ignored elsewhere)
-CHECKED_OPTIONAL_FIELDS = {"asymmetric", "margin_m", "units"}
+CHECKED_OPTIONAL_FIELDS = {"asymmetric", "margin_m", "units", "split", "node"}
 #: boards printed by the renderer in black and white (a ``material`` does not apply)
 PRINTED_SHAPES = {"charuco", "circles_grid"}
 
@@ -152,6 +155,10 @@ class Object(Strict):
     file: Optional[FileName] = None
     #: asset: the units of the file's coordinates (glTF is always metres)
     units: Literal["m", "cm", "mm"] = "m"
+    #: asset: one object per mesh node, named ``<name>/<node>`` (the loader expands it)
+    split: bool = False
+    #: asset: the object is this one mesh node of the file, in the node's own frame
+    node: Optional[str] = None
     inner_corners: Optional[Annotated[list[Annotated[int, Field(ge=2, le=200)]], Field(min_length=2, max_length=2)]] = None
     square_m: Optional[PositiveFloat] = None
     border_squares: Annotated[int, Field(ge=0, le=20)] = 1
@@ -196,6 +203,8 @@ class Object(Strict):
             raise KeyedError("size", f"a {self.shape}'s size has {want} numbers (got {len(self.size)})")
         if self.shape == "asset" and self.emitter is not None:
             raise KeyedError("emitter", "does not apply to an asset: its emission comes from its file's materials")
+        if self.split and self.node is not None:
+            raise KeyedError("split", "an object is either one node of the file (node) or split into all of them, not both")
         if self.shape in PRINTED_SHAPES and self.material != Material():
             raise KeyedError("material", f"does not apply to a {self.shape}: it is printed black and white on a diffuse sheet")
         if self.shape == "charuco":

@@ -780,7 +780,8 @@ def read_gltf(path: str | Path, units: str = "m") -> Asset:
     names = node_names(r)
     parts, used = [], {}
     skipped = 0
-    for i, world in scene_nodes(r):
+    nodes = scene_nodes(r)
+    for i, world in nodes:
         node = r.g.nodes[i]
         if node.mesh is None:
             continue
@@ -807,6 +808,7 @@ def read_gltf(path: str | Path, units: str = "m") -> Asset:
                          + (f" ({skipped} points or lines primitives skipped)" if skipped else ""))
     asset = Asset(file=path, sha256="", units="m", parts=parts, materials=[materials.get(m) for m in used])
     _check_extent(asset)
+    asset.lights = punctual_lights(r, nodes)
     return asset
 
 
@@ -819,3 +821,56 @@ def _check_extent(asset: Asset) -> None:
     lo, hi = asset.bounds()
     raise AssetError(f"zero extent: every triangle has zero area (bounds {lo.tolist()} .. {hi.tolist()} m)")
 
+
+
+#: luminous efficacy (lm/W) of 555 nm light, the photometric -> radiometric factor for KHR_lights_punctual
+LUMENS_PER_WATT = 683.0
+
+
+def punctual_lights(r: _Reader, nodes) -> list[dict]:
+    """KHR_lights_punctual lights of the default scene's nodes as scene-format light tables (asset frame).
+
+    A light sits at its node's origin and shines along the node's -z axis.
+    glTF gives point and spot intensity in candela (lm/sr) and directional
+    illuminance in lux (lm/m^2); they become W/sr and W/m^2 by dividing by
+    683 lm/W (the luminous efficacy at 555 nm, as Blender's glTF importer
+    does), times the light's linear ``color``. A spot's ``outerConeAngle``
+    is the ``cutoff_deg``, its ``innerConeAngle`` the ``beam_width_deg``
+    (Mitsuba's spot falls off linearly in angle between them, glTF's
+    smoothly: an approximation); ``range`` is ignored (no light reaches
+    only so far in a physically based renderer).
+    """
+    table = (_ext(r.g).get("KHR_lights_punctual") or {}).get("lights") or []
+    out = []
+    for i, world in nodes:
+        ref = _ext(r.g.nodes[i]).get("KHR_lights_punctual")
+        if not ref:
+            continue
+        key = f"nodes[{i}].extensions.KHR_lights_punctual.light"
+        k = ref.get("light")
+        if not _is_int(k) or not 0 <= k < len(table) or not isinstance(table[k], dict):
+            raise AssetError(f"{key}: must be an index into extensions.KHR_lights_punctual.lights ({len(table)} lights), got {k!r}")
+        light, lkey = table[k], f"extensions.KHR_lights_punctual.lights[{k}]"
+        color = r.numbers(light.get("color"), 3, f"{lkey}.color", [1.0, 1.0, 1.0])
+        power = (color * r.number(light.get("intensity"), f"{lkey}.intensity", 1.0, 0.0) / LUMENS_PER_WATT).tolist()
+        position = world[:3, 3].tolist()
+        direction = -world[:3, 2]
+        if not np.linalg.norm(direction) > 0:
+            raise AssetError(f"nodes[{i}]: a light node whose matrix has no -z axis (a zero scale)")
+        direction = (direction / np.linalg.norm(direction)).tolist()
+        kind = light.get("type")
+        if kind == "point":
+            out.append({"type": "point", "position": position, "intensity": power})
+        elif kind == "directional":
+            out.append({"type": "directional", "direction": direction, "irradiance": power})
+        elif kind == "spot":
+            spot = light.get("spot") or {}
+            outer = r.number(spot.get("outerConeAngle"), f"{lkey}.spot.outerConeAngle", math.pi / 4, 0.0, math.pi / 2)
+            inner = r.number(spot.get("innerConeAngle"), f"{lkey}.spot.innerConeAngle", 0.0, 0.0, outer)
+            if outer == 0.0:
+                raise AssetError(f"{lkey}.spot.outerConeAngle: a spot with no cone")
+            out.append({"type": "spot", "position": position, "look_at": (np.asarray(position) + direction).tolist(), "intensity": power,
+                        "cutoff_deg": math.degrees(outer), "beam_width_deg": max(math.degrees(inner), 1e-3)})
+        else:
+            raise AssetError(f"{lkey}.type: {kind!r} is not point, spot or directional")
+    return out

@@ -7,6 +7,7 @@ import re
 from collections.abc import Sequence
 from pathlib import Path
 
+import numpy as np
 from pydantic import ValidationError
 
 from ..errors import ConfigError, InputError, SceneError
@@ -74,7 +75,7 @@ def _override_key(key: str, touched: dict[int, str]) -> str:
 
 
 def load_scene(path: str | Path, overrides: dict | None = None, overrides_file: str | Path | None = None) -> Scene:
-    """Load ``path`` (our TOML format) into a validated :class:`Scene`.
+    """Load ``path`` (our TOML format, or a glTF file as the whole scene: :mod:`render.scene.gltf_scene`) into a validated :class:`Scene`.
 
     Relative file names inside (meshes, textures, environment maps) are
     resolved against the scene file's folder and must exist; file names in
@@ -98,10 +99,15 @@ def load_scene(path: str | Path, overrides: dict | None = None, overrides_file: 
         that an override brings in (with the scene's own, if any).
     """
     path = Path(path)
-    try:
-        raw = read_toml(path)
-    except InputError as e:  # read_toml raises ConfigError; here it is a scene problem
-        raise SceneError(e.lines)
+    if path.suffix.lower() in (".glb", ".gltf"):  # a glTF file as the whole scene
+        from .gltf_scene import gltf_scene_table
+
+        raw = gltf_scene_table(path)
+    else:
+        try:
+            raw = read_toml(path)
+        except InputError as e:  # read_toml raises ConfigError; here it is a scene problem
+            raise SceneError(e.lines)
     try:
         scene = Scene.model_validate(raw)
     except ValidationError as e:
@@ -155,6 +161,58 @@ def load_scene(path: str | Path, overrides: dict | None = None, overrides_file: 
     for i, light in enumerate(scene.lights):
         if light.file is not None:
             light.file = check(light.file, path, f"lights[{i}].file")
+    if not problems:
+        _split_assets(scene, origin, problems)
     if problems:
         raise (SceneError if all(p.startswith(f"{path}: ") for p in problems) else ConfigError)(problems)
     return scene
+
+
+def _split_assets(scene: Scene, origin, problems: list[str]) -> None:
+    """Replace each ``split = true`` asset by one object per mesh node (:mod:`render.scene.asset_nodes`).
+
+    Object ``<name>/<node>`` is the node alone (``node = "<node>"``), placed
+    where the asset put it: ``position``, ``rotation_deg`` and ``scale``
+    compose the asset's placement with the node's model frame (a uniform
+    scale; a non-uniform one has no such composition and is refused, as is
+    an angular velocity: each node would spin about its own origin).
+    """
+    from scipy.spatial.transform import Rotation
+
+    from .asset_data import AssetError
+    from .asset_import import read_asset
+    from .asset_nodes import mesh_nodes, node_asset
+    from .description import Object
+
+    objects = []
+    for i, obj in enumerate(scene.objects):
+        if obj.shape != "asset" or not obj.split:
+            objects.append(obj)
+            continue
+        where, prefix = origin(i, "split")
+        s = obj.scale_vector()
+        if not np.allclose(s, s[0], rtol=1e-12, atol=0.0):
+            problems.append(f"{where}: {prefix}.scale: split = true needs a uniform scale (got {s.tolist()})")
+            continue
+        if any(obj.angular_velocity_dps):
+            problems.append(f"{where}: {prefix}.angular_velocity_dps: split = true: each node would spin about its own origin")
+            continue
+        try:
+            asset = read_asset(obj.file, obj.units)
+            nodes = [(node, node_asset(asset, node)[0]) for node in mesh_nodes(asset)]
+        except AssetError as e:  # the file's own problem: render check names it (render.scene.assets.scene_problems)
+            file_where, file_prefix = origin(i, "file")
+            problems.append(f"{file_where}: {file_prefix}.file: '{obj.file}': {e}")
+            continue
+        fields = obj.model_dump(exclude_unset=True, exclude={"split"})
+        placement = obj.to_world()
+        for node, frame in nodes:
+            m = placement @ frame  # [R s R_n | p + s R n]: a rotation times the uniform scale
+            fields.update(name=f"{obj.name}/{node}", node=node, position=m[:3, 3].tolist(),
+                          rotation_deg=Rotation.from_matrix(m[:3, :3] / s[0]).as_euler("xyz", degrees=True).tolist())
+            objects.append(Object.model_validate(fields))
+    names = [o.name for o in objects]
+    for name in sorted({n for n in names if names.count(n) > 1}):
+        problems.append(f"{scene.path}: objects: {name!r} names two objects (an asset split into nodes gives '<name>/<node>')")
+    if not problems:
+        scene.objects = objects

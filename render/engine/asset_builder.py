@@ -119,8 +119,8 @@ def add_asset(d: dict, instance_id: int, asset: Asset, to_world: np.ndarray, ove
         A BSDF that replaces every material of the file (the object's ``material``).
     """
     from ..scene.asset_data import PrincipledMaterial
-    from .scene_builder import shape_key
 
+    key = f"obj{instance_id}"  # scene_builder.shape_key, the id every object's shape has
     default = PrincipledMaterial()
     group, emitting = {"type": "shapegroup"}, 0
     made = {}
@@ -137,12 +137,12 @@ def add_asset(d: dict, instance_id: int, asset: Asset, to_world: np.ndarray, ove
             made[cache] = mi.load_dict(bsdf)
         base = (mat.base_color if not isinstance(mat.base_color, (int, float)) else (mat.base_color,) * 3) if colors else None
         if emitter is None:
-            group[f"part{k}"] = _mesh(f"{shape_key(instance_id)}_part{k}", part, made[cache], None, None, base)
+            group[f"part{k}"] = _mesh(f"{key}_part{k}", part, made[cache], None, None, base)
         else:
-            key = emitter_key(instance_id, emitting)
-            d[key] = _mesh(key, part, made[cache], emitter, to_world, base)
+            ekey = emitter_key(instance_id, emitting)
+            d[ekey] = _mesh(ekey, part, made[cache], emitter, to_world, base)
             emitting += 1
     if len(group) > 1:
-        d[f"{shape_key(instance_id)}_group"] = group_obj = mi.load_dict(group)
-        d[shape_key(instance_id)] = {"type": "instance", "shape": group_obj,
+        d[f"{key}_group"] = group_obj = mi.load_dict(group)
+        d[key] = {"type": "instance", "shape": group_obj,
                                      "to_world": mi.ScalarTransform4f(np.asarray(to_world, float).tolist())}

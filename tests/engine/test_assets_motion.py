@@ -14,6 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 from render.config import validate_frame
+from render.engine.asset_builder import emitter_instance, emitter_key
 from tests.helpers import engine, write
 from tests.scene.gltf_builder import Builder, box, quad
 
@@ -73,3 +74,8 @@ def test_a_moving_asset_is_posed_by_its_velocity(tmp_path):
     np.testing.assert_allclose(np.asarray(params["obj1.to_world"].matrix, np.float64).reshape(4, 4)[:3, 3], [0.2, 0.0, 0.0], atol=1e-7)
     lamp = np.asarray(params["obj1_emitter0.vertex_positions"], np.float64).reshape(-1, 3)
     np.testing.assert_allclose(lamp, lamp0 + [0.2, 0.0, 0.0], atol=1e-6)
+
+
+def test_emitter_ids_name_their_object():
+    assert emitter_instance(emitter_key(12, 3)) == 12
+    assert emitter_instance("obj12") == 0 and emitter_instance("obj12_part0") == 0

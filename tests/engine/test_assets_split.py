@@ -23,6 +23,7 @@ from scipy.linalg import polar
 from scipy.spatial.transform import Rotation
 
 from render.api import load_config, render_frame
+from render.scene.gltf_scene import gltf_scene_table
 from render.scene.loader import load_scene
 from tests.helpers import write
 from tests.scene.gltf_builder import Builder, box
@@ -99,6 +100,7 @@ def test_a_gltf_as_the_whole_scene(tmp_path):
                extensions={"KHR_lights_punctual": {"light": k}})
     b.save(tmp_path / "scene.glb")
     scene = load_scene(tmp_path / "scene.glb")
+    assert [o["name"] for o in gltf_scene_table(tmp_path / "scene.glb")["objects"]] == ["body", "lid"]
     assert [o.name for o in scene.objects] == ["body", "lid"]
     down = (turn.as_matrix() @ [0.0, 0.0, -1.0]).tolist()
     point, spot, sun = scene.lights

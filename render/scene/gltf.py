@@ -85,16 +85,21 @@ class _Reader:
                 data = path.read_bytes()
                 self._check_glb(data)
                 try:
+                    schema_types(json.loads(data[20:20 + struct.unpack("<I", data[12:16])[0]].decode("utf-8")))
                     self.g = pygltflib.GLTF2.load_from_bytes(data)
+                except AssetError:
+                    raise
                 except (ValueError, KeyError, TypeError, UnicodeDecodeError, struct.error) as e:
                     raise AssetError(f"not a valid GLB file ({_reason(e)})")
             else:
                 try:
                     text = path.read_bytes().decode("utf-8-sig")
-                    json.loads(text)  # pygltflib's own reader gives no position for a syntax error
+                    schema_types(json.loads(text))  # pygltflib's own reader names neither the place of a syntax error nor of a wrong type
                     self.g = pygltflib.GLTF2.gltf_from_json(text)
                 except UnicodeDecodeError:
                     raise AssetError("not a glTF file (not UTF-8 JSON text)")
+                except AssetError:
+                    raise
                 except json.JSONDecodeError as e:
                     raise AssetError(f"not a glTF file (JSON syntax error at line {e.lineno}, column {e.colno})")
                 except (ValueError, KeyError, TypeError, AttributeError) as e:
@@ -345,6 +350,39 @@ class _Reader:
                     raise AssetError(f"{xkey}.texCoord: only 0 and 1 are read, got {transform['texCoord']!r}")
                 fields["texcoord"] = transform["texCoord"]
         return rgba, fields
+
+
+#: glTF properties whose schema type is an integer (indices, counts, enums), wherever they appear
+_INTEGER_KEYS = frozenset({"scene", "mesh", "camera", "skin", "buffer", "bufferView", "byteOffset", "byteLength", "byteStride",
+                           "componentType", "count", "index", "source", "sampler", "material", "indices", "mode", "texCoord",
+                           "magFilter", "minFilter", "wrapS", "wrapT", "POSITION", "NORMAL", "TANGENT", "TEXCOORD_0",
+                           "TEXCOORD_1", "COLOR_0"})
+#: glTF properties (below the top level: ``nodes`` there is the array of nodes) whose schema type is an array of integers
+_INTEGER_ARRAYS = frozenset({"children", "nodes"})
+
+
+def schema_types(doc, key: str = "") -> None:
+    """Refuse the values whose JSON type breaks the glTF schema for the properties the reader uses.
+
+    pygltflib converts a string where an integer belongs with ``int()`` (or
+    keeps it), so a file with ``"mesh": "zero"`` would fail later without a
+    place; this names the place: ``nodes[0].mesh: must be an integer``.
+    """
+    if isinstance(doc, dict):
+        for k, v in doc.items():
+            where = f"{key}.{k}" if key else str(k)
+            if k == "extras":
+                continue
+            if k in _INTEGER_KEYS and not _is_int(v) and not (k == "indices" and key.endswith(".sparse")):  # a sparse accessor's is an object
+                raise AssetError(f"{where}: must be an integer (the glTF schema), got {v!r}")
+            if key and k in _INTEGER_ARRAYS and isinstance(v, list) and not all(_is_int(x) for x in v):
+                raise AssetError(f"{where}: must be an array of integers (the glTF schema), got {v!r}")
+            schema_types(v, where)
+    elif isinstance(doc, list):
+        for i, v in enumerate(doc):
+            schema_types(v, f"{key}[{i}]")
+    if not key and not isinstance(doc, dict):
+        raise AssetError("not a glTF file (its JSON is not an object)")
 
 
 def texture_transform(offset, rotation: float, scale) -> np.ndarray:
@@ -742,7 +780,8 @@ def read_gltf(path: str | Path, units: str = "m") -> Asset:
     names = node_names(r)
     parts, used = [], {}
     skipped = 0
-    for i, world in scene_nodes(r):
+    nodes = scene_nodes(r)
+    for i, world in nodes:
         node = r.g.nodes[i]
         if node.mesh is None:
             continue
@@ -769,6 +808,7 @@ def read_gltf(path: str | Path, units: str = "m") -> Asset:
                          + (f" ({skipped} points or lines primitives skipped)" if skipped else ""))
     asset = Asset(file=path, sha256="", units="m", parts=parts, materials=[materials.get(m) for m in used])
     _check_extent(asset)
+    asset.lights = punctual_lights(r, nodes)
     return asset
 
 
@@ -781,3 +821,56 @@ def _check_extent(asset: Asset) -> None:
     lo, hi = asset.bounds()
     raise AssetError(f"zero extent: every triangle has zero area (bounds {lo.tolist()} .. {hi.tolist()} m)")
 
+
+
+#: luminous efficacy (lm/W) of 555 nm light, the photometric -> radiometric factor for KHR_lights_punctual
+LUMENS_PER_WATT = 683.0
+
+
+def punctual_lights(r: _Reader, nodes) -> list[dict]:
+    """KHR_lights_punctual lights of the default scene's nodes as scene-format light tables (asset frame).
+
+    A light sits at its node's origin and shines along the node's -z axis.
+    glTF gives point and spot intensity in candela (lm/sr) and directional
+    illuminance in lux (lm/m^2); they become W/sr and W/m^2 by dividing by
+    683 lm/W (the luminous efficacy at 555 nm, as Blender's glTF importer
+    does), times the light's linear ``color``. A spot's ``outerConeAngle``
+    is the ``cutoff_deg``, its ``innerConeAngle`` the ``beam_width_deg``
+    (Mitsuba's spot falls off linearly in angle between them, glTF's
+    smoothly: an approximation); ``range`` is ignored (no light reaches
+    only so far in a physically based renderer).
+    """
+    table = (_ext(r.g).get("KHR_lights_punctual") or {}).get("lights") or []
+    out = []
+    for i, world in nodes:
+        ref = _ext(r.g.nodes[i]).get("KHR_lights_punctual")
+        if not ref:
+            continue
+        key = f"nodes[{i}].extensions.KHR_lights_punctual.light"
+        k = ref.get("light")
+        if not _is_int(k) or not 0 <= k < len(table) or not isinstance(table[k], dict):
+            raise AssetError(f"{key}: must be an index into extensions.KHR_lights_punctual.lights ({len(table)} lights), got {k!r}")
+        light, lkey = table[k], f"extensions.KHR_lights_punctual.lights[{k}]"
+        color = r.numbers(light.get("color"), 3, f"{lkey}.color", [1.0, 1.0, 1.0])
+        power = (color * r.number(light.get("intensity"), f"{lkey}.intensity", 1.0, 0.0) / LUMENS_PER_WATT).tolist()
+        position = world[:3, 3].tolist()
+        direction = -world[:3, 2]
+        if not np.linalg.norm(direction) > 0:
+            raise AssetError(f"nodes[{i}]: a light node whose matrix has no -z axis (a zero scale)")
+        direction = (direction / np.linalg.norm(direction)).tolist()
+        kind = light.get("type")
+        if kind == "point":
+            out.append({"type": "point", "position": position, "intensity": power})
+        elif kind == "directional":
+            out.append({"type": "directional", "direction": direction, "irradiance": power})
+        elif kind == "spot":
+            spot = light.get("spot") or {}
+            outer = r.number(spot.get("outerConeAngle"), f"{lkey}.spot.outerConeAngle", math.pi / 4, 0.0, math.pi / 2)
+            inner = r.number(spot.get("innerConeAngle"), f"{lkey}.spot.innerConeAngle", 0.0, 0.0, outer)
+            if outer == 0.0:
+                raise AssetError(f"{lkey}.spot.outerConeAngle: a spot with no cone")
+            out.append({"type": "spot", "position": position, "look_at": (np.asarray(position) + direction).tolist(), "intensity": power,
+                        "cutoff_deg": math.degrees(outer), "beam_width_deg": max(math.degrees(inner), 1e-3)})
+        else:
+            raise AssetError(f"{lkey}.type: {kind!r} is not point, spot or directional")
+    return out

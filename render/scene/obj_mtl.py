@@ -105,7 +105,7 @@ def read_obj(path: str | Path, units: str = "m") -> Asset:
     check_geometry(geo["v"])
     library = {}
     for name in geo["mtllib"]:
-        library.update(_read_mtl(path.parent / name, name, scale))
+        library.update(_read_mtl(path.parent / name.replace("\\", "/"), name, scale))
     materials, index = [], {}
     for _, mat_name in geo["keys"]:
         if mat_name is None or mat_name in index:
@@ -115,7 +115,7 @@ def read_obj(path: str | Path, units: str = "m") -> Asset:
             raise AssetError(f"usemtl '{mat_name}': no such material in {where}")
         index[mat_name] = len(materials)
         materials.append(library[mat_name])
-    parts = _parts(geo, scale, index, path.stem)
+    parts = _parts(geo, scale, index)
     return Asset(file=path, sha256=sha256_of(path), units=units, parts=parts, materials=materials)
 
 
@@ -261,7 +261,8 @@ def _file_names(rest: str) -> list[str]:
     return names if all(n.lower().endswith(".mtl") for n in names) else [rest]
 
 
-def _parts(geo: dict, scale: float, material_index: dict, stem: str) -> list[MeshPart]:
+def _parts(geo: dict, scale: float, material_index: dict) -> list[MeshPart]:
+    """One MeshPart per (node, material) key of the parsed file, positions in metres."""
     v = geo["v"]
     colours = None if geo["rgb"] is None else srgb_to_linear(np.clip(geo["rgb"], 0.0, 1.0))
     vt, vn = geo["vt"], geo["vn"]

@@ -77,7 +77,10 @@ def read_ply(path: str | Path, units: str = "m") -> Asset:
         raise AssetError(problem)
     data = path.read_bytes()
     fmt, elements, start = _ply_header(data)
-    tables = _elements(data[start:], fmt, elements)
+    try:
+        tables = _elements(data[start:], fmt, elements)
+    except (ValueError, IndexError):  # what ply_problem does not walk: the faces of a huge file of mixed polygons
+        raise AssetError("truncated or corrupt PLY data (an element's rows run past the end of the file)") from None
     vertex = tables["vertex"]
     positions = np.stack([vertex[c] for c in "xyz"], axis=1).astype(np.float64)
     check_geometry(positions)
@@ -86,6 +89,8 @@ def read_ply(path: str | Path, units: str = "m") -> Asset:
     sizes, indices = tables["face"]
     if (sizes < 3).any():
         raise AssetError(f"face {int(np.argmax(sizes < 3))}: fewer than 3 vertices")
+    if indices.min() < 0 or indices.max() >= len(positions):  # checked here too: ply_problem does not walk huge mixed lists
+        raise AssetError(f"face: a vertex index outside 0..{len(positions) - 1}")
     tri, _ = fan(sizes)
     faces = indices[tri].astype(np.int64)
     names = vertex.dtype.names

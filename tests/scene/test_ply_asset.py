@@ -117,3 +117,22 @@ def test_srgb_decoding():
     """The vertex colours' sRGB decoding against colour-science's (IEC 61966-2-1), to float64 rounding."""
     x = np.linspace(0.0, 1.0, 257)
     np.testing.assert_allclose(asset_files.srgb_to_linear(x), colour.cctf_decoding(x, function="sRGB"), rtol=1e-12, atol=1e-15)
+
+
+def test_cut_off_mixed_polygons_beyond_the_checker(tmp_path, monkeypatch):
+    """A binary file of mixed polygon sizes too long for ply_problem to walk (here: any) and cut off: refused in one line."""
+    from render.scene import assets
+
+    monkeypatch.setattr(assets, "_MAX_WALK", 0)
+    header = (b"ply\nformat binary_little_endian 1.0\nelement vertex 4\nproperty float x\nproperty float y\nproperty float z\n"
+              b"element face 2\nproperty list uchar int vertex_indices\nend_header\n")
+    quad_and_triangle = b"\x04" + np.array([0, 1, 2, 3], "<i4").tobytes() + b"\x03" + np.array([0, 1, 2], "<i4").tobytes()
+    whole = header + np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]], "<f4").tobytes() + quad_and_triangle
+    (tmp_path / "m.ply").write_bytes(whole)
+    assert len(read_ply(tmp_path / "m.ply").parts[0].faces) == 3  # the quad fanned, the triangle
+    (tmp_path / "m.ply").write_bytes(whole[:-4] + np.array([4], "<i4").tobytes())
+    with pytest.raises(AssetError, match=r"^face: a vertex index outside 0\.\.3$"):
+        read_ply(tmp_path / "m.ply")
+    (tmp_path / "m.ply").write_bytes(whole[:-4])
+    with pytest.raises(AssetError, match="^truncated or corrupt PLY data"):
+        read_ply(tmp_path / "m.ply")

@@ -24,8 +24,9 @@ from pathlib import Path
 import numpy as np
 
 from .asset_data import Asset, AssetError
-from .asset_import import UNITS
-from .ply_asset import bop_obj_id, read_ply
+from .asset_files import units_scale
+from .asset_import import UNITS, read_asset
+from .ply_asset import bop_obj_id
 
 #: models_info.json's box and diameter agree with the mesh to this fraction of the diameter
 INFO_TOLERANCE = 0.01
@@ -73,6 +74,7 @@ def read_bop_models(folder: str | Path, units: str = "mm") -> dict[int, Asset]:
         A folder that is not a BOP model folder, or whose models_info.json
         does not describe it; a model's own problem is prefixed with its file name.
     """
+    units_scale(units)  # refused before any file is read
     files = bop_model_files(folder)
     info_path = next(iter(files.values())).parent / "models_info.json"
     info = _read_info(info_path) if info_path.is_file() else None
@@ -86,7 +88,7 @@ def read_bop_models(folder: str | Path, units: str = "mm") -> dict[int, Asset]:
     assets = {}
     for obj_id, path in files.items():
         try:
-            assets[obj_id] = read_ply(path, units)
+            assets[obj_id] = read_asset(path, units)  # cached: the scene's objects showing the model read it once
         except AssetError as e:
             raise AssetError(f"{path.name}: {e}") from None
         if info is not None:

@@ -78,6 +78,8 @@ def test_info_that_does_not_describe_the_folder(tmp_path, edit, message):
 def test_bad_folders(tmp_path):
     with pytest.raises(AssetError, match="no BOP model"):
         read_bop_models(tmp_path)
+    with pytest.raises(AssetError, match="^units: must be one of m, cm, mm"):
+        read_bop_models(tmp_path, units="inch")
     root, _, _ = _folder(tmp_path)
     (root / "models" / "obj_1.ply").write_bytes((root / "models" / "obj_000001.ply").read_bytes())
     with pytest.raises(AssetError, match="are both obj_id 1"):

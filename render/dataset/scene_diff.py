@@ -60,7 +60,7 @@ def object_changes(before: Scene, after: Scene) -> dict:
         mat_changed = _differing(ma.model_dump(), mb.model_dump())
         if mat_changed:
             key = COLOUR_KEYS.get(mb.type)
-            colour_only = (key is not None and mat_changed == {key} and mb.type in RECOLOURABLE_MATERIALS and b.shape != "chessboard"
+            colour_only = (key is not None and mat_changed == {key} and mb.type in RECOLOURABLE_MATERIALS and b.shape not in ("chessboard", "asset")
                            and isinstance(getattr(ma, key), list) and isinstance(getattr(mb, key), list))
             if not colour_only:
                 raise KeyedError(f"scene.objects.{b.name}.material",

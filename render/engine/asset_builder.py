@@ -128,19 +128,17 @@ def add_asset(d: dict, instance_id: int, asset: Asset, to_world: np.ndarray, ove
         mat = asset.materials[part.material] if part.material is not None else default
         constant = not hasattr(mat.base_color, "data")
         colors = part.colors is not None and constant and override_bsdf is None
-        if override_bsdf is not None:
-            bsdf, emitter = override_bsdf, None
-        else:
-            bsdf, emitter = material_dicts(mat, colors)
         cache = (part.material, colors)
         if cache not in made:  # one BSDF object per material: shared by its parts
-            made[cache] = mi.load_dict(bsdf)
+            bsdf, emitter = (override_bsdf, None) if override_bsdf is not None else material_dicts(mat, colors)
+            made[cache] = mi.load_dict(bsdf), emitter
+        bsdf, emitter = made[cache]
         base = (mat.base_color if not isinstance(mat.base_color, (int, float)) else (mat.base_color,) * 3) if colors else None
         if emitter is None:
-            group[f"part{k}"] = _mesh(f"{key}_part{k}", part, made[cache], None, None, base)
+            group[f"part{k}"] = _mesh(f"{key}_part{k}", part, bsdf, None, None, base)
         else:
             ekey = emitter_key(instance_id, emitting)
-            d[ekey] = _mesh(ekey, part, made[cache], emitter, to_world, base)
+            d[ekey] = _mesh(ekey, part, bsdf, emitter, to_world, base)
             emitting += 1
     if len(group) > 1:
         d[f"{key}_group"] = group_obj = mi.load_dict(group)

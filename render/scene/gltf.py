@@ -36,6 +36,7 @@ from __future__ import annotations
 import binascii
 import json
 import math
+import os
 import struct
 import urllib.parse
 import warnings
@@ -109,6 +110,7 @@ class _Reader:
         self.g._path = path.parent
         self._buffers: dict[int, bytes] = {}
         self._images: dict[int, np.ndarray] = {}
+        self._pending: dict = {}  # image index -> the future decoding it
         self._lists()
         version = str(getattr(self.g.asset, "version", "") or "")
         if not version.startswith("2."):
@@ -278,13 +280,21 @@ class _Reader:
 
     # ------------------------------------------------------------ images and textures
     def image(self, i: int, key: str) -> np.ndarray:
-        """Image ``i`` decoded by Pillow: uint8 (H, W, 4) RGBA, row 0 the top row."""
-        from PIL import Image, UnidentifiedImageError
-
+        """Image ``i`` decoded by Pillow: uint8 (H, W, 3) RGB or (H, W, 4) RGBA, row 0 the top row (no alpha: opaque)."""
+        if i in self._pending:  # being decoded in a thread (decode_images)
+            self._pending.pop(i).result()
         if i in self._images:
             return self._images[i]
-        img, ikey = self.g.images[i], f"images[{i}]"
+        self._images[i] = self._decode(i, key)
+        return self._images[i]
+
+    def _decode(self, i: int, key: str) -> np.ndarray:
+        """Image ``i`` read and decoded (``key``: the texture that uses it, for messages)."""
         import io
+
+        from PIL import Image, UnidentifiedImageError
+
+        img, ikey = self.g.images[i], f"images[{i}]"
 
         if img.bufferView is not None:
             data, start, length, _ = self.view(img.bufferView, f"{ikey}.bufferView")
@@ -309,16 +319,45 @@ class _Reader:
                     if im.mode in ("I;16", "I;16B", "I", "F"):  # 16-bit greyscale: to 8 bits (glTF textures are 8-bit PNG/JPEG)
                         a = np.asarray(im, np.float64)
                         im = Image.fromarray(np.round(a / (65535.0 if a.max() > 255 else 255.0) * 255).astype(np.uint8))
-                    rgba = np.asarray(im.convert("RGBA"), np.uint8)
+                    rgba = np.array(im if im.mode in ("RGB", "RGBA") else im.convert("RGBA"), np.uint8)  # writable: Mitsuba takes no read-only array
         except UnidentifiedImageError:
             raise AssetError(f"{ikey}: not an image Pillow can decode (used by {key})")
         except (OSError, SyntaxError, ValueError) as e:
             raise AssetError(f"{ikey}: corrupt or truncated image ({_reason(e)}; used by {key})")
-        self._images[i] = rgba
         return rgba
 
+    def decode_images(self):
+        """Start decoding every image the materials use, in threads; returns the pool (``shutdown`` waits for it).
+
+        Pillow's decoders release the GIL, so the images decode while the
+        meshes are read. A problem with an image is left for :meth:`image`
+        to report at its first use (which names the material that uses it).
+        """
+        from concurrent.futures import ThreadPoolExecutor
+
+        used = set()
+        for m in self.g.materials:
+            infos = [getattr(m.pbrMetallicRoughness, n, None) for n in ("baseColorTexture", "metallicRoughnessTexture")]
+            infos += [m.normalTexture, m.emissiveTexture]
+            for info in infos:
+                t = getattr(info, "index", None)
+                if _is_int(t) and 0 <= t < len(self.g.textures) and _is_int(self.g.textures[t].source) \
+                        and 0 <= self.g.textures[t].source < len(self.g.images):
+                    used.add(self.g.textures[t].source)
+        pool = ThreadPoolExecutor(max_workers=max(1, min(len(used), os.cpu_count() or 1)))
+
+        def decode(i):
+            try:
+                self._images[i] = self._decode(i, "")
+            except AssetError:
+                pass
+
+        for i in sorted(used):
+            self._pending[i] = pool.submit(decode, i)
+        return pool
+
     def texture(self, info, key: str) -> tuple[np.ndarray, dict]:
-        """A textureInfo: (RGBA uint8 image, the :class:`Texture` fields of its sampler and transform)."""
+        """A textureInfo: (RGB or RGBA uint8 image, the :class:`Texture` fields of its sampler and transform)."""
         if not isinstance(info, dict):  # pygltflib keeps extension tables as dicts; textureInfo as objects
             info = {"index": info.index, "texCoord": info.texCoord, "extensions": info.extensions or {},
                     "scale": getattr(info, "scale", None), "strength": getattr(info, "strength", None)}
@@ -485,35 +524,34 @@ def vertex_tangents(positions: np.ndarray, normals: np.ndarray, uv: np.ndarray, 
     """Per-vertex tangents (N, 4) from the UVs, in the manner of MikkTSpace (not its exact code).
 
     Each triangle's tangent and bitangent solve ``dP = T du + B dv`` over its
-    edges, with glTF's texture coordinates turned to v-up ``(u, 1 - v)`` as
-    MikkTSpace works in OpenGL's convention, so that ``B`` points towards the
-    top of the image; they are summed at the triangle's vertices weighted by
-    the triangle's corner angle (as MikkTSpace weights), made orthogonal to
-    the vertex normal (Gram-Schmidt) and unit; ``w = sign(dot(cross(N, T), B))``
-    (+1 where it is 0). Unlike MikkTSpace, vertices are not split where the
-    tangent frame is discontinuous (a UV seam within one vertex). A vertex
-    with no usable UV gradient gets any unit tangent orthogonal to its normal.
+    edges (Lengyel's method), with glTF's texture coordinates turned to v-up
+    ``(u, 1 - v)`` as MikkTSpace works in OpenGL's convention, so that ``B``
+    points towards the top of the image; their directions are summed at the
+    triangle's vertices weighted by the triangle's area (MikkTSpace weights
+    by corner angle), made orthogonal to the vertex normal (Gram-Schmidt)
+    and unit; ``w = sign(dot(cross(N, T), B))`` (+1 where it is 0). Unlike
+    MikkTSpace, vertices are not split where the tangent frame is
+    discontinuous (a UV seam within one vertex). A vertex with no usable UV
+    gradient gets any unit tangent orthogonal to its normal.
     """
     p = positions[faces]  # (M, 3, 3)
     t = np.stack([uv[:, 0], 1.0 - uv[:, 1]], axis=1)[faces]  # (M, 3, 2), v up
-    tan = np.zeros_like(positions)
-    bit = np.zeros_like(positions)
-    for c in range(3):
-        a, b = (c + 1) % 3, (c + 2) % 3
-        e1, e2 = p[:, a] - p[:, c], p[:, b] - p[:, c]
-        d1, d2 = t[:, a] - t[:, c], t[:, b] - t[:, c]
-        det = d1[:, 0] * d2[:, 1] - d2[:, 0] * d1[:, 1]
-        ok = np.abs(det) > 1e-20
-        inv = np.where(ok, 1.0 / np.where(ok, det, 1.0), 0.0)
-        T = (e1 * d2[:, 1:2] - e2 * d1[:, 1:2]) * inv[:, None]
-        B = (e2 * d1[:, 0:1] - e1 * d2[:, 0:1]) * inv[:, None]
-        n1, n2 = np.linalg.norm(e1, axis=1), np.linalg.norm(e2, axis=1)
-        cos = np.einsum("ij,ij->i", e1, e2) / np.maximum(n1 * n2, 1e-300)
-        angle = np.arccos(np.clip(cos, -1.0, 1.0))
-        Tn = T / np.maximum(np.linalg.norm(T, axis=1, keepdims=True), 1e-300)
-        Bn = B / np.maximum(np.linalg.norm(B, axis=1, keepdims=True), 1e-300)
-        np.add.at(tan, faces[:, c], Tn * angle[:, None])
-        np.add.at(bit, faces[:, c], Bn * angle[:, None])
+    e1, e2 = p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]
+    d1, d2 = t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]
+    det = d1[:, 0] * d2[:, 1] - d2[:, 0] * d1[:, 1]
+    ok = np.abs(det) > 1e-20
+    inv = np.where(ok, 1.0 / np.where(ok, det, 1.0), 0.0)
+    T = (e1 * d2[:, 1:2] - e2 * d1[:, 1:2]) * inv[:, None]
+    B = (e2 * d1[:, 0:1] - e1 * d2[:, 0:1]) * inv[:, None]
+    area = np.linalg.norm(np.cross(e1, e2), axis=1)  # twice the area: the scale does not matter
+    T *= (area / np.maximum(np.linalg.norm(T, axis=1), 1e-300))[:, None]
+    B *= (area / np.maximum(np.linalg.norm(B, axis=1), 1e-300))[:, None]
+    tan = np.empty_like(positions)
+    bit = np.empty_like(positions)
+    corners = faces.ravel()
+    for axis in range(3):  # bincount: a scatter-add many times faster than np.add.at
+        tan[:, axis] = np.bincount(corners, np.repeat(T[:, axis], 3), minlength=len(positions))
+        bit[:, axis] = np.bincount(corners, np.repeat(B[:, axis], 3), minlength=len(positions))
     tan -= normals * np.einsum("ij,ij->i", tan, normals)[:, None]
     length = np.linalg.norm(tan, axis=1)
     bad = length < 1e-12
@@ -662,7 +700,7 @@ class _Materials:
         if pbr is not None and pbr.baseColorTexture is not None:
             rgba, fields = r.texture(pbr.baseColorTexture, f"{pkey}.baseColorTexture")
             out.base_color = _scaled(rgba[:, :, :3], base[:3], "srgb", fields)
-            alpha_tex = (rgba[:, :, 3:4], fields)
+            alpha_tex = (rgba[:, :, 3:4] if rgba.shape[2] == 4 else np.full(rgba.shape[:2] + (1,), 255, np.uint8), fields)
         else:
             out.base_color = tuple(float(c) for c in base[:3])
         if pbr is not None and pbr.metallicRoughnessTexture is not None:
@@ -776,6 +814,14 @@ def read_gltf(path: str | Path, units: str = "m") -> Asset:
     if units != "m":
         raise AssetError(f"units: a glTF file is in metres by its specification (units = \"m\"), not {units!r}")
     r = _Reader(path)
+    pool = r.decode_images()
+    try:
+        return _read(r, path)
+    finally:
+        pool.shutdown()
+
+
+def _read(r: _Reader, path: Path) -> Asset:
     materials = _Materials(r)
     names = node_names(r)
     parts, used = [], {}
@@ -800,13 +846,12 @@ def read_gltf(path: str | Path, units: str = "m") -> Asset:
                 continue
             if mat not in used:
                 used[mat] = len(used)
-                materials.get(mat)
             parts.append(MeshPart(name=names[i] if len(prims) == 1 else f"{names[i]}.{k}", node=names[i],
                                   node_to_asset=world, material=used[mat], **arrays))
     if not parts:
         raise AssetError("no triangles: the default scene has no triangle primitives"
                          + (f" ({skipped} points or lines primitives skipped)" if skipped else ""))
-    asset = Asset(file=path, sha256="", units="m", parts=parts, materials=[materials.get(m) for m in used])
+    asset = Asset(file=path, sha256="", units="m", parts=parts, materials=[materials.get(m) for m in used])  # images decoded meanwhile
     _check_extent(asset)
     asset.lights = punctual_lights(r, nodes)
     return asset

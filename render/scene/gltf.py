@@ -534,24 +534,25 @@ def vertex_tangents(positions: np.ndarray, normals: np.ndarray, uv: np.ndarray, 
     discontinuous (a UV seam within one vertex). A vertex with no usable UV
     gradient gets any unit tangent orthogonal to its normal.
     """
-    p = positions[faces]  # (M, 3, 3)
-    t = np.stack([uv[:, 0], 1.0 - uv[:, 1]], axis=1)[faces]  # (M, 3, 2), v up
-    e1, e2 = p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]
-    d1, d2 = t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]
-    det = d1[:, 0] * d2[:, 1] - d2[:, 0] * d1[:, 1]
+    f0, f1, f2 = faces[:, 0], faces[:, 1], faces[:, 2]
+    e1, e2 = positions[f1] - positions[f0], positions[f2] - positions[f0]
+    d1u, d2u = uv[f1, 0] - uv[f0, 0], uv[f2, 0] - uv[f0, 0]
+    d1v, d2v = uv[f0, 1] - uv[f1, 1], uv[f0, 1] - uv[f2, 1]  # v up: (1 - v) differences
+    det = d1u * d2v - d2u * d1v
     ok = np.abs(det) > 1e-20
     inv = np.where(ok, 1.0 / np.where(ok, det, 1.0), 0.0)
-    T = (e1 * d2[:, 1:2] - e2 * d1[:, 1:2]) * inv[:, None]
-    B = (e2 * d1[:, 0:1] - e1 * d2[:, 0:1]) * inv[:, None]
-    area = np.linalg.norm(np.cross(e1, e2), axis=1)  # twice the area: the scale does not matter
-    T *= (area / np.maximum(np.linalg.norm(T, axis=1), 1e-300))[:, None]
-    B *= (area / np.maximum(np.linalg.norm(B, axis=1), 1e-300))[:, None]
+    T = (e1 * d2v[:, None] - e2 * d1v[:, None]) * inv[:, None]
+    B = (e2 * d1u[:, None] - e1 * d2u[:, None]) * inv[:, None]
+    cross = np.cross(e1, e2)
+    area = np.sqrt(np.einsum("ij,ij->i", cross, cross))  # twice the area: the scale does not matter
+    T *= (area / np.maximum(np.sqrt(np.einsum("ij,ij->i", T, T)), 1e-300))[:, None]
+    B *= (area / np.maximum(np.sqrt(np.einsum("ij,ij->i", B, B)), 1e-300))[:, None]
     tan = np.empty_like(positions)
     bit = np.empty_like(positions)
-    corners = faces.ravel()
+    n = len(positions)
     for axis in range(3):  # bincount: a scatter-add many times faster than np.add.at
-        tan[:, axis] = np.bincount(corners, np.repeat(T[:, axis], 3), minlength=len(positions))
-        bit[:, axis] = np.bincount(corners, np.repeat(B[:, axis], 3), minlength=len(positions))
+        tan[:, axis] = np.bincount(f0, T[:, axis], n) + np.bincount(f1, T[:, axis], n) + np.bincount(f2, T[:, axis], n)
+        bit[:, axis] = np.bincount(f0, B[:, axis], n) + np.bincount(f1, B[:, axis], n) + np.bincount(f2, B[:, axis], n)
     tan -= normals * np.einsum("ij,ij->i", tan, normals)[:, None]
     length = np.linalg.norm(tan, axis=1)
     bad = length < 1e-12
@@ -576,8 +577,9 @@ def _primitive(r: _Reader, prim, key: str, world: np.ndarray, needs_tangents) ->
     if attrs is None or getattr(attrs, "POSITION", None) is None:
         raise AssetError(f"{key}.attributes.POSITION: missing")
     pos = r.accessor(attrs.POSITION, f"{key}.attributes.POSITION")
-    if pos.shape[1] != 3 or pos.dtype.kind != "f":
-        raise AssetError(f"{key}.attributes.POSITION: must be VEC3 floats")
+    if pos.shape[1] != 3:
+        raise AssetError(f"{key}.attributes.POSITION: must be VEC3")
+    pos = pos.astype(np.float64, copy=False)  # integer positions: KHR_mesh_quantization
     if not np.isfinite(pos).all():
         bad = int(np.argmax(~np.isfinite(pos).all(axis=1)))
         raise AssetError(f"{key}.attributes.POSITION: vertex {bad} is not finite ({pos[bad].tolist()})")
@@ -600,7 +602,7 @@ def _primitive(r: _Reader, prim, key: str, world: np.ndarray, needs_tangents) ->
         a = r.accessor(value, f"{key}.attributes.{name}")
         if a.shape[1] not in widths or len(a) != n:
             raise AssetError(f"{key}.attributes.{name}: must be {what} with one per vertex ({n})")
-        a = a.astype(np.float64)
+        a = a.astype(np.float64, copy=False)
         if not np.isfinite(a).all():
             raise AssetError(f"{key}.attributes.{name}: values that are not finite")
         return a
@@ -614,12 +616,13 @@ def _primitive(r: _Reader, prim, key: str, world: np.ndarray, needs_tangents) ->
     det = float(np.linalg.det(linear))
     if det == 0.0 or not math.isfinite(det):
         raise AssetError(f"{key}: its node's matrix is singular (a zero scale): the mesh has no extent")
-    positions = pos @ linear.T + shift
+    identity = np.array_equal(world, np.eye(4))  # a file's usual single root node: nothing to transform
+    positions = pos if identity else pos @ linear.T + shift
     if det < 0:  # a mirror: keep the triangles counter-clockwise from the front
         faces = faces[:, [0, 2, 1]]
-    if normals is not None:
+    if normals is not None and not identity:
         normals = normals @ np.linalg.inv(linear)  # inverse transpose, for row vectors
-        normals /= np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-300)
+        normals /= np.maximum(np.sqrt(np.einsum("ij,ij->i", normals, normals))[:, None], 1e-300)
     uv_set = needs_tangents(prim.material)
     if tangents is not None:
         t = tangents[:, :3] @ linear.T

@@ -1,8 +1,9 @@
 """Read a glTF 2.0 file (``.glb``, ``.gltf`` with external or data-URI buffers) into an :class:`~render.scene.asset_data.Asset`.
 
-The file is parsed by pygltflib (its GLB chunks, its JSON, its buffer URIs:
-``binary_blob``, ``decode_data_uri``, ``load_file_uri``); accessors are
-numpy views of those bytes. What is read, and how:
+The file is parsed by pygltflib (its GLB chunks, its JSON, its buffers:
+``binary_blob``, ``load_file_uri``; data URIs of any media type by
+:func:`data_uri`); accessors are numpy views of those bytes (strides,
+offsets and bounds checked). What is read, and how:
 
 * The default scene (``scene``, else the first of ``scenes``, else every
   node that is no node's child), its node tree composed as the glTF spec
@@ -33,6 +34,7 @@ names the place in the file (``meshes[0].primitives[1].indices: ...``).
 
 from __future__ import annotations
 
+import base64
 import binascii
 import json
 import math
@@ -188,10 +190,7 @@ class _Reader:
         elif not isinstance(uri, str):
             raise AssetError(f"{key}.uri: must be a string, got {uri!r}")
         elif uri.startswith("data:"):
-            try:
-                data = self.g.decode_data_uri(uri)
-            except (IndexError, binascii.Error, ValueError):
-                raise AssetError(f"{key}.uri: a data URI that is not base64 data")
+            data = data_uri(uri, f"{key}.uri")
         else:
             name = urllib.parse.unquote(uri)
             if not (self.path.parent / name).is_file():
@@ -300,10 +299,7 @@ class _Reader:
             data, start, length, _ = self.view(img.bufferView, f"{ikey}.bufferView")
             raw = data[start:start + length]
         elif isinstance(img.uri, str) and img.uri.startswith("data:"):
-            try:
-                raw = self.g.decode_data_uri(img.uri)
-            except (IndexError, binascii.Error, ValueError):
-                raise AssetError(f"{ikey}.uri: a data URI that is not base64 data")
+            raw = data_uri(img.uri, f"{ikey}.uri")
         elif isinstance(img.uri, str):
             file = self.path.parent / urllib.parse.unquote(img.uri)
             if not file.is_file():
@@ -422,6 +418,23 @@ def schema_types(doc, key: str = "") -> None:
             schema_types(v, f"{key}[{i}]")
     if not key and not isinstance(doc, dict):
         raise AssetError("not a glTF file (its JSON is not an object)")
+
+
+def data_uri(uri: str, key: str) -> bytes:
+    """The bytes of an RFC 2397 ``data:`` URI, base64 or (without ``;base64``) percent-encoded.
+
+    pygltflib's own decoder takes only ``application/octet-stream`` URIs;
+    images come as ``image/png`` and ``image/jpeg`` ones.
+    """
+    header, comma, payload = uri.partition(",")
+    if not comma:
+        raise AssetError(f"{key}: a data URI without a ',' before its data")
+    if not header.endswith(";base64"):
+        return urllib.parse.unquote_to_bytes(payload)
+    try:
+        return base64.b64decode(payload, validate=True)
+    except (binascii.Error, ValueError):
+        raise AssetError(f"{key}: a data URI whose data is not base64")
 
 
 def texture_transform(offset, rotation: float, scale) -> np.ndarray:

@@ -223,3 +223,27 @@ def test_glb_with_only_units_m(tmp_path):
     path = one_box().save(tmp_path / "a.glb")
     with pytest.raises(AssetError, match="units"):
         read_gltf(path, units="mm")
+
+
+@pytest.mark.parametrize("where", ["file", "datauri"])
+def test_images_by_uri(where, tmp_path):
+    """An image in a file next to the .gltf (a URI with an escaped space) or in a data URI decodes as the bufferView one does."""
+    import base64
+    import json
+
+    from tests.scene.gltf_builder import png_bytes
+
+    path = tmp_path / "a.gltf"
+    positions, faces, uv = quad()
+    b = Builder()
+    mat = b.material(pbrMetallicRoughness={"baseColorTexture": {"index": b.image(IMAGE[:, :, :3])}})
+    b.node(name="q", mesh=b.mesh(positions, faces, material=mat, TEXCOORD_0=uv))
+    b.save(path, "external")
+    doc = json.loads(path.read_text())
+    if where == "file":
+        (tmp_path / "my tex.png").write_bytes(png_bytes(IMAGE[:, :, :3]))
+        doc["images"][0] = {"uri": "my%20tex.png"}
+    else:
+        doc["images"][0] = {"uri": "data:image/png;base64," + base64.b64encode(png_bytes(IMAGE[:, :, :3])).decode()}
+    path.write_text(json.dumps(doc))
+    np.testing.assert_array_equal(read_gltf(path).materials[0].base_color.data, IMAGE[:, :, :3])

@@ -114,9 +114,9 @@ def extras(mi, width: int, height: int) -> dict:
 
 
 def load_ours(mi, files: dict, folder: Path, width: int, height: int):
+    from render.engine.scene_builder import build_dict
     from render.scene import asset_import
     from render.scene.loader import load_scene
-    from render.engine.scene_builder import build_dict
 
     asset_import._cache.clear()  # cold: the file is read and decoded again
     scene_file = folder / "scene.toml"

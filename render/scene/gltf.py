@@ -340,7 +340,7 @@ class _Reader:
                 if _is_int(t) and 0 <= t < len(self.g.textures) and _is_int(self.g.textures[t].source) \
                         and 0 <= self.g.textures[t].source < len(self.g.images):
                     used.add(self.g.textures[t].source)
-        pool = ThreadPoolExecutor(max_workers=max(1, min(len(used), os.cpu_count() or 1)))
+        pool = ThreadPoolExecutor(max_workers=os.cpu_count() or 1)  # the tangents are generated in it too
 
         def decode(i):
             try:
@@ -579,8 +579,11 @@ def vertex_tangents(positions: np.ndarray, normals: np.ndarray, uv: np.ndarray, 
     return np.concatenate([tan, w[:, None]], axis=1)
 
 
-def _primitive(r: _Reader, prim, key: str, world: np.ndarray, needs_tangents) -> Optional[dict]:
-    """A triangle primitive's arrays in the asset frame (``None`` for points and lines)."""
+def _primitive(r: _Reader, prim, key: str, world: np.ndarray, needs_tangents, defer) -> Optional[dict]:
+    """A triangle primitive's arrays in the asset frame (``None`` for points and lines).
+
+    ``defer(f, *args)`` runs the tangent generation (a future, or its result).
+    """
     mode = 4 if prim.mode is None else prim.mode
     if mode not in range(7):
         raise AssetError(f"{key}.mode: {mode!r} is not a glTF primitive mode")
@@ -652,7 +655,7 @@ def _primitive(r: _Reader, prim, key: str, world: np.ndarray, needs_tangents) ->
             e /= np.maximum(np.linalg.norm(e, axis=1, keepdims=True), 1e-300)
             normals = np.repeat(e, 3, axis=0)
             uv = uv0 if uv_set == 0 else uv1
-        tangents = vertex_tangents(positions, normals, uv, faces)
+        tangents = defer(vertex_tangents, positions, normals, uv, faces)
     return {"positions": positions, "faces": faces, "normals": normals, "uv0": uv0, "uv1": uv1,
             "tangents": tangents, "colors": None if colors is None else colors[:, :3]}
 
@@ -832,12 +835,12 @@ def read_gltf(path: str | Path, units: str = "m") -> Asset:
     r = _Reader(path)
     pool = r.decode_images()
     try:
-        return _read(r, path)
+        return _read(r, path, pool)
     finally:
         pool.shutdown()
 
 
-def _read(r: _Reader, path: Path) -> Asset:
+def _read(r: _Reader, path: Path, pool) -> Asset:
     materials = _Materials(r)
     names = node_names(r)
     parts, used = [], {}
@@ -856,7 +859,7 @@ def _read(r: _Reader, path: Path) -> Asset:
             mat = prim.material
             if mat is not None:
                 r.index(mat, "materials", f"{pkey}.material")
-            arrays = _primitive(r, prim, pkey, world, materials.normal_uv)
+            arrays = _primitive(r, prim, pkey, world, materials.normal_uv, pool.submit)  # tangents made in a thread
             if arrays is None:
                 skipped += 1
                 continue
@@ -867,6 +870,9 @@ def _read(r: _Reader, path: Path) -> Asset:
     if not parts:
         raise AssetError("no triangles: the default scene has no triangle primitives"
                          + (f" ({skipped} points or lines primitives skipped)" if skipped else ""))
+    for part in parts:
+        if part.tangents is not None and not isinstance(part.tangents, np.ndarray):  # generated in a thread
+            part.tangents = part.tangents.result()
     asset = Asset(file=path, sha256="", units="m", parts=parts, materials=[materials.get(m) for m in used])  # images decoded meanwhile
     _check_extent(asset)
     asset.lights = punctual_lights(r, nodes)
@@ -876,9 +882,10 @@ def _read(r: _Reader, path: Path) -> Asset:
 def _check_extent(asset: Asset) -> None:
     """Refuse an asset whose triangles all have zero area (every vertex on one point or one line)."""
     for part in asset.parts:
-        p = part.positions[part.faces]
-        if np.linalg.norm(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), axis=1).max(initial=0.0) > 0:
-            return
+        for faces in (part.faces[:4096], part.faces):  # a few triangles first: nearly always enough
+            p = part.positions[faces]
+            if np.abs(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])).max(initial=0.0) > 0:
+                return
     lo, hi = asset.bounds()
     raise AssetError(f"zero extent: every triangle has zero area (bounds {lo.tolist()} .. {hi.tolist()} m)")
 

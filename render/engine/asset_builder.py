@@ -25,6 +25,11 @@ Conventions and limits (Mitsuba 3.9.1):
   texture the vertex colours are not used.
 * Tangents are not passed: Mitsuba's ``normalmap`` builds its frame from
   the UV parametrisation (DESIGN.md).
+* A Mitsuba mesh has one set of texture coordinates: the part carries
+  TEXCOORD_1 when every texture of its material reads set 1, else
+  TEXCOORD_0 (a material mixing the two sets reads set 0 throughout).
+* Materials are :mod:`render.engine.materials`' (``principled_bsdf``,
+  ``emitter_of``); one BSDF object per material, shared by its parts.
 """
 
 from __future__ import annotations
@@ -74,9 +79,16 @@ def material_dicts(mat: PrincipledMaterial, vertex_colors: bool) -> tuple[dict, 
     return (_with_vertex_colors(bsdf) if vertex_colors else bsdf), emitter_of(mat)
 
 
-def _mesh(name: str, part: MeshPart, bsdf, emitter, matrix: np.ndarray | None, base_color) -> mi.Mesh:
-    """An ``mi.Mesh`` of ``part`` (``matrix``: world-space vertices, for a part that cannot be instanced)."""
+def uv_set(mat: PrincipledMaterial | None) -> int:
+    """The texture coordinate set (0 or 1) a part of material ``mat`` carries: 1 when every texture reads set 1."""
+    sets = {v.texcoord for v in vars(mat).values() if hasattr(v, "texcoord")} if mat is not None else set()
+    return 1 if sets == {1} else 0
+
+
+def _mesh(name: str, part: MeshPart, bsdf, emitter, matrix: np.ndarray | None, base_color, uv: int = 0) -> mi.Mesh:
+    """An ``mi.Mesh`` of ``part`` (``matrix``: world-space vertices, for a part that cannot be instanced; ``uv``: its UV set)."""
     positions, normals = part.positions, part.normals
+    texcoords = part.uv1 if uv == 1 and part.uv1 is not None else part.uv0
     if matrix is not None:
         linear = matrix[:3, :3]
         positions = positions @ linear.T + matrix[:3, 3]
@@ -88,14 +100,14 @@ def _mesh(name: str, part: MeshPart, bsdf, emitter, matrix: np.ndarray | None, b
     if emitter is not None:
         props["emitter"] = mi.load_dict(emitter)
     mesh = mi.Mesh(name, len(positions), len(part.faces), props, has_vertex_normals=normals is not None,
-                   has_vertex_texcoords=part.uv0 is not None)
+                   has_vertex_texcoords=texcoords is not None)
     params = mi.traverse(mesh)
     params["vertex_positions"] = mi.Float(np.ascontiguousarray(positions, np.float32).ravel())
     params["faces"] = mi.UInt32(np.ascontiguousarray(part.faces, np.uint32).ravel())
     if normals is not None:
         params["vertex_normals"] = mi.Float(np.ascontiguousarray(normals, np.float32).ravel())
-    if part.uv0 is not None:
-        params["vertex_texcoords"] = mi.Float(np.ascontiguousarray(part.uv0, np.float32).ravel())
+    if texcoords is not None:
+        params["vertex_texcoords"] = mi.Float(np.ascontiguousarray(texcoords, np.float32).ravel())
     params.update()
     if base_color is not None:
         colors = np.asarray(part.colors, np.float64) * np.asarray(base_color, np.float64)
@@ -135,10 +147,10 @@ def add_asset(d: dict, instance_id: int, asset: Asset, to_world: np.ndarray, ove
         bsdf, emitter = made[cache]
         base = (mat.base_color if not isinstance(mat.base_color, (int, float)) else (mat.base_color,) * 3) if colors else None
         if emitter is None:
-            group[f"part{k}"] = _mesh(f"{key}_part{k}", part, bsdf, None, None, base)
+            group[f"part{k}"] = _mesh(f"{key}_part{k}", part, bsdf, None, None, base, uv_set(None if override_bsdf else mat))
         else:
             ekey = emitter_key(instance_id, emitting)
-            d[ekey] = _mesh(ekey, part, bsdf, emitter, to_world, base)
+            d[ekey] = _mesh(ekey, part, bsdf, emitter, to_world, base, uv_set(mat))
             emitting += 1
     if len(group) > 1:
         d[f"{key}_group"] = group_obj = mi.load_dict(group)

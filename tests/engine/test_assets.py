@@ -170,13 +170,17 @@ def khr_matrix(offset, rotation, scale) -> np.ndarray:
     return translation @ rot @ sc
 
 
-def test_emissive_texture_reproduces_its_texels(tmp_path):
+@pytest.mark.parametrize("texcoord", [0, 1])
+def test_emissive_texture_reproduces_its_texels(texcoord, tmp_path):
+    """With texcoord 1 the transform's texCoord picks TEXCOORD_1 (TEXCOORD_0 is a constant there: it would show one texel)."""
     b = Builder()
     tex = b.image(TEXELS, sampler={"magFilter": 9728, "minFilter": 9728, "wrapS": 10497, "wrapT": 10497})
+    transform = {"offset": OFFSET, "rotation": ROTATION, "scale": SCALE, **({"texCoord": 1} if texcoord else {})}
     mat = b.material(emissiveFactor=[1.0, 1.0, 1.0], pbrMetallicRoughness={"baseColorFactor": [0.0, 0.0, 0.0, 1.0]},
-                     emissiveTexture={"index": tex, "extensions": {"KHR_texture_transform": {"offset": OFFSET, "rotation": ROTATION, "scale": SCALE}}})
+                     emissiveTexture={"index": tex, "extensions": {"KHR_texture_transform": transform}})
     positions, faces, uv = quad(1.0)
-    b.node(name="quad", mesh=b.mesh(positions, faces, material=mat, TEXCOORD_0=uv))
+    sets = {"TEXCOORD_0": np.zeros_like(uv), "TEXCOORD_1": uv} if texcoord else {"TEXCOORD_0": uv}
+    b.node(name="quad", mesh=b.mesh(positions, faces, material=mat, **sets))
     b.g.extensionsUsed = ["KHR_texture_transform"]
     b.save(tmp_path / "quad.gltf", "external")
     write(tmp_path / "scene.toml", '[[objects]]\nname = "q"\nshape = "asset"\nfile = "quad.gltf"\n')

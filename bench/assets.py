@@ -9,8 +9,9 @@ files (the metallic-roughness one split into a roughness and a metallic
 PNG, as Mitsuba needs single-channel textures).
 
 (1) Load: ours is the whole import, cold: ``read_asset`` (GLB parse, accessors,
-four PNG decodes, the channel split) + ``build_dict`` + ``mi.load_dict``
-of the scene; the baseline is ``mi.load_dict`` of ``ply`` shapes and
+three PNG decodes, the channel split, tangents generated for the normal
+map, as glTF asks when a file has none) + ``build_dict`` + ``mi.load_dict``
+of the scene, and the same with a file that carries its TANGENT attribute; the baseline is ``mi.load_dict`` of ``ply`` shapes and
 ``bitmap`` textures by file name with the same principled BSDF and normal
 map (Mitsuba reads and decodes the files itself). Fastest of ``--reps``
 interleaved runs each; the ratio ours / baseline (target <= 1.5).
@@ -76,25 +77,34 @@ def textures(size: int):
 
 
 def write_files(folder: Path, triangles: int, size: int) -> dict:
-    """The .glb and the baseline's PLY and PNG files; returns their paths."""
+    """The .glb (without and with a TANGENT attribute) and the baseline's PLY and PNG files; returns their paths."""
     import trimesh
     from PIL import Image
 
+    from render.scene.gltf import vertex_tangents
     from tests.scene.gltf_builder import Builder
 
-    b = Builder()
     base, mr, normal = textures(size)
-    mat = b.material(pbrMetallicRoughness={"baseColorTexture": {"index": b.image(base)}, "metallicRoughnessTexture": {"index": b.image(mr)}},
-                     normalTexture={"index": b.image(normal)})
     files = {"ply": []}
+    builders = []
+    for with_tangents in (False, True):
+        b = Builder()
+        mat = b.material(pbrMetallicRoughness={"baseColorTexture": {"index": b.image(base)}, "metallicRoughnessTexture": {"index": b.image(mr)}},
+                         normalTexture={"index": b.image(normal)})
+        builders.append((b, mat, with_tangents))
     for k in range(PARTS):
         positions, faces, normals, uv = sheet(triangles, k)
-        b.node(name=f"sheet{k}", mesh=b.mesh(positions, faces, material=mat, NORMAL=normals, TEXCOORD_0=uv))
+        for b, mat, with_tangents in builders:
+            extra = {}
+            if with_tangents:  # the file brings its tangents: the reader generates none
+                extra["TANGENT"] = vertex_tangents(positions.astype(float), normals.astype(float), uv.astype(float), faces.astype(np.int64)).astype(np.float32)
+            b.node(name=f"sheet{k}", mesh=b.mesh(positions, faces, material=mat, NORMAL=normals, TEXCOORD_0=uv, **extra))
         mesh = trimesh.Trimesh(positions, faces, vertex_normals=normals, process=False)
         mesh.visual = trimesh.visual.TextureVisuals(uv=np.c_[uv[:, 0], 1.0 - uv[:, 1]])  # PLY's (s, t): t up, Mitsuba flips it back
         files["ply"].append(folder / f"sheet{k}.ply")
         files["ply"][-1].write_bytes(trimesh.exchange.ply.export_ply(mesh, encoding="binary", vertex_normal=True))
-    files["glb"] = b.save(folder / "asset.glb")
+    files["glb"] = builders[0][0].save(folder / "asset.glb")
+    files["glb_tangents"] = builders[1][0].save(folder / "asset_tangents.glb")
     for name, img in (("base", base), ("roughness", mr[:, :, 1]), ("metallic", mr[:, :, 2]), ("normal", normal)):
         files[name] = folder / f"{name}.png"
         Image.fromarray(img).save(files[name])
@@ -113,14 +123,14 @@ def extras(mi, width: int, height: int) -> dict:
             "light": {"type": "point", "position": [0.5, 1.0, 2.0], "intensity": {"type": "rgb", "value": [6.0, 6.0, 6.0]}}}
 
 
-def load_ours(mi, files: dict, folder: Path, width: int, height: int):
+def load_ours(mi, files: dict, folder: Path, width: int, height: int, name: str = "glb"):
     from render.engine.scene_builder import build_dict
     from render.scene import asset_import
     from render.scene.loader import load_scene
 
     asset_import._cache.clear()  # cold: the file is read and decoded again
     scene_file = folder / "scene.toml"
-    scene_file.write_text('[[objects]]\nname = "asset"\nshape = "asset"\nfile = "asset.glb"\n')
+    scene_file.write_text(f'[[objects]]\nname = "asset"\nshape = "asset"\nfile = "{files[name].name}"\n')
     t0 = time.perf_counter()
     d = build_dict(load_scene(scene_file))
     d.update(extras(mi, width, height))
@@ -171,10 +181,11 @@ def main():
         files = write_files(folder, args.triangles, args.texture)
         load_baseline(mi, files, width, height)  # warm the plugins and the file cache of both
         load_ours(mi, files, folder, width, height)
-        loads = {"ours": [], "baseline": []}
+        loads = {"ours": [], "ours_with_tangents": [], "baseline": []}
         for _ in range(args.reps):
             loads["baseline"].append(load_baseline(mi, files, width, height)[0])
             loads["ours"].append(load_ours(mi, files, folder, width, height)[0])
+            loads["ours_with_tangents"].append(load_ours(mi, files, folder, width, height, "glb_tangents")[0])
         scenes = {"ours": load_ours(mi, files, folder, width, height)[1], "baseline": load_baseline(mi, files, width, height)[1]}
         for s in scenes.values():
             render_time(mi, s, args.spp)  # compile
@@ -187,12 +198,15 @@ def main():
     rate = {k: samples / min(v) for k, v in renders.items()}
     out = {"triangles": files["triangles"], "texture": args.texture, "size": [width, height], "spp": args.spp,
            "load_s": loads, "render_s": renders, "load_ratio": best["ours"] / best["baseline"],
+           "load_ratio_with_tangents": best["ours_with_tangents"] / best["baseline"],
            "samples_per_s": rate, "render_ratio": rate["baseline"] / rate["ours"]}
     RESULTS.mkdir(parents=True, exist_ok=True)
     (RESULTS / "assets.json").write_text(json.dumps(out, indent=1))
     print(f"| what | ours | Mitsuba by hand | ratio | target |\n|---|---|---|---|---|\n"
           f"| load {files['triangles']:,} triangles, 4 textures {args.texture}² | {best['ours']:.2f} s | {best['baseline']:.2f} s | "
           f"{out['load_ratio']:.2f} | ≤ 1.5 |\n"
+          f"| the same, the file with its TANGENT attribute | {best['ours_with_tangents']:.2f} s | {best['baseline']:.2f} s | "
+          f"{out['load_ratio_with_tangents']:.2f} | ≤ 1.5 |\n"
           f"| render {width}x{height}, {args.spp} spp | {rate['ours'] / 1e6:.2f} Msamples/s | {rate['baseline'] / 1e6:.2f} Msamples/s | "
           f"{out['render_ratio']:.3f} | ≤ 1.05 |")
 

@@ -34,7 +34,9 @@ Conventions (checked in tests/engine/test_materials.py and test_normal_maps.py)
   image). It differs from a MikkTSpace vertex tangent where the mapping is
   mirrored (``w = -1``: Mitsuba's green then points down the image) and, on
   curved or unevenly mapped meshes, by the difference between the
-  per-triangle ``dp/du`` and the interpolated vertex tangent.
+  per-triangle ``dp/du`` and the interpolated vertex tangent. Surfaces whose
+  whole parametrisation lays images mirrored (the scene format's built-in
+  rectangle, disk and cylinder) pass ``flip_green``: green is negated there.
   Mitsuba's microfacet shadowing term for perturbed normals (Estevez 2019)
   is kept (``use_shadowing_function``: 1 for light along the geometric
   normal).
@@ -119,7 +121,7 @@ def scalar_value(value, what: str = "scalar"):
     return float(value)
 
 
-def normal_map_texels(tex: Texture, scale: float) -> np.ndarray:
+def normal_map_texels(tex: Texture, scale: float, flip_green: bool = False) -> np.ndarray:
     """The texels Mitsuba's ``normalmap`` needs for ``tex`` with glTF's ``scale`` baked in.
 
     Parameters
@@ -128,27 +130,34 @@ def normal_map_texels(tex: Texture, scale: float) -> np.ndarray:
         3 channels, linear (``uint8``: value / 255; or ``float32``).
     scale : float
         glTF's ``normalTexture.scale``.
+    flip_green : bool
+        Negate y (``t -> 1 - t``): for a surface whose parametrisation lays
+        the image mirrored, where ``n x dp/du`` points down the image
+        (glTF's ``w = -1``).
 
     Returns
     -------
     ndarray, shape (H, W, 3)
-        ``tex.data`` itself when ``scale == 1``; otherwise float32 texels
-        ``(s * (2 t - 1) + 1) / 2`` for x and y (blue kept), which may leave
-        [0, 1] and are not renormalised (module docstring).
+        ``tex.data`` itself when ``scale == 1`` and no flip; otherwise
+        float32 texels ``(s * (2 t - 1) + 1) / 2`` for x and y (blue kept),
+        which may leave [0, 1] and are not renormalised (module docstring).
     """
     _check_channels(tex, 3, "a normal map")
     if tex.data.dtype == np.uint8 and tex.encoding == "srgb":
         raise ValueError(f"{tex.source}: a normal map holds linear data, not sRGB")
-    if scale == 1.0:
+    if scale == 1.0 and not flip_green:
         return tex.data
     t = tex.data.astype(np.float64) / (255.0 if tex.data.dtype == np.uint8 else 1.0)
-    t[:, :, :2] = (scale * (2.0 * t[:, :, :2] - 1.0) + 1.0) / 2.0
+    xy = scale * (2.0 * t[:, :, :2] - 1.0)
+    if flip_green:
+        xy[:, :, 1] *= -1.0
+    t[:, :, :2] = (xy + 1.0) / 2.0
     return t.astype(np.float32)
 
 
-def with_normal_map(bsdf: dict, tex: Texture, scale: float = 1.0) -> dict:
-    """``bsdf`` inside Mitsuba's ``normalmap`` for the glTF-convention map ``tex`` (module docstring)."""
-    return {"type": "normalmap", "normalmap": _bitmap(tex, normal_map_texels(tex, scale), raw=True), "bsdf": bsdf}
+def with_normal_map(bsdf: dict, tex: Texture, scale: float = 1.0, flip_green: bool = False) -> dict:
+    """``bsdf`` inside Mitsuba's ``normalmap`` for the glTF-convention map ``tex`` (module docstring; ``flip_green``: :func:`normal_map_texels`)."""
+    return {"type": "normalmap", "normalmap": _bitmap(tex, normal_map_texels(tex, scale, flip_green), raw=True), "bsdf": bsdf}
 
 
 def with_bump_map(bsdf: dict, tex: Texture, scale_m: float) -> dict:
@@ -167,7 +176,7 @@ def _transmissive(mat: PrincipledMaterial) -> bool:
     return _is_texture(mat.spec_trans) or float(mat.spec_trans) > 0.0
 
 
-def principled_bsdf(mat: PrincipledMaterial) -> dict:
+def principled_bsdf(mat: PrincipledMaterial, flip_green: bool = False) -> dict:
     """The Mitsuba BSDF dict of ``mat``.
 
     Nesting, inside out: ``principled``; ``bumpmap``; ``normalmap``;
@@ -181,6 +190,10 @@ def principled_bsdf(mat: PrincipledMaterial) -> dict:
     mat : PrincipledMaterial
         ``specular`` and ``eta`` must be numbers (Mitsuba's ``principled``
         takes them as floats); ``eta``, when set, replaces ``specular``.
+    flip_green : bool
+        For a surface whose parametrisation lays images mirrored (the scene
+        format's built-in rectangle, disk, cylinder): :func:`normal_map_texels`.
+        Meshes with glTF texture coordinates: False.
 
     Returns
     -------
@@ -207,7 +220,7 @@ def principled_bsdf(mat: PrincipledMaterial) -> dict:
     if mat.bump_map is not None:
         bsdf = with_bump_map(bsdf, mat.bump_map, mat.bump_scale)
     if mat.normal_map is not None:
-        bsdf = with_normal_map(bsdf, mat.normal_map, mat.normal_scale)
+        bsdf = with_normal_map(bsdf, mat.normal_map, mat.normal_scale, flip_green)
     if mat.double_sided and not _transmissive(mat):
         bsdf = {"type": "twosided", "bsdf": bsdf}
     if _is_texture(mat.opacity) or float(mat.opacity) < 1.0:
@@ -219,10 +232,18 @@ def emitter_of(mat: PrincipledMaterial) -> dict | None:
     """The ``area`` emitter of ``mat.emission`` (radiance, W m^-2 sr^-1), or None when it emits nothing.
 
     A constant colour gives ``rgb`` radiance, a 3-channel texture a
-    ``bitmap`` radiance (decoded to linear RGB as :func:`colour_value` says).
-    Mitsuba's area emitter emits from the front side only.
+    ``bitmap`` radiance (decoded to linear RGB as :func:`colour_value` says)
+    inside Mitsuba's ``d65`` texture, as Mitsuba does for a constant
+    emitter colour: in the spectral variants the texel's upsampled spectrum
+    times the D65 illuminant, so that RGB white stays white (a bare bitmap
+    would emit an equal-energy spectrum, pink in sRGB); in the RGB variants
+    ``d65`` expands to the bitmap itself. Mitsuba's area emitter emits from
+    the front side only.
     """
     e = mat.emission
     if e is None or (not _is_texture(e) and not np.any(np.asarray(e, float) > 0.0)):
         return None
-    return {"type": "area", "radiance": colour_value(e, "emission")}
+    radiance = colour_value(e, "emission")
+    if radiance["type"] == "bitmap":
+        radiance = {"type": "d65", "nested": radiance}
+    return {"type": "area", "radiance": radiance}

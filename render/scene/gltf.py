@@ -27,7 +27,10 @@ offsets and bounds checked). What is read, and how:
   (:func:`_material`); a primitive without a material gets the spec's
   default material (white, metallic 1, roughness 1).
 
-glTF is always metres (DESIGN.md), so the only ``units`` it takes is "m".
+Images (Pillow) and generated tangents are computed in a thread pool while
+the meshes are read (both release the GIL); the result is the same as read
+in order. glTF is always metres (DESIGN.md), so the only ``units`` it
+takes is "m".
 Anything wrong with the file raises :class:`AssetError` with one line that
 names the place in the file (``meshes[0].primitives[1].indices: ...``).
 """

@@ -377,32 +377,6 @@ def scene_problems(scene, overrides: Optional[dict] = None, config: Optional[str
     return lines
 
 
-def _material_images(material, where, prefix: str) -> list[tuple]:
-    """``(where, key, file, role)`` of a material's images.
-
-    ``role`` is ``(role, encoding, channel)`` of :func:`render.scene.textures.read_texture`
-    for the images the scene reads itself (the principled material's, normal and bump maps);
-    None for a diffuse or plastic ``color`` image, which goes to Mitsuba's reader.
-    """
-    items = []
-    for field, tex in material.image_files():
-        role = texture_role(material, field)
-        spec = None if role is None else (role, getattr(tex, "encoding", None), getattr(tex, "channel", None))
-        items.append((where, f"{prefix}.{field}.file", tex.file, spec))
-    return items
-
-
-def texture_role(material, field: str) -> Optional[str]:
-    """The :mod:`render.scene.textures` role of a material's image ``field`` (None: Mitsuba reads it)."""
-    if field == "normal_map":
-        return "normal"
-    if field == "bump_map":
-        return "height"
-    if field == "color":
-        return None
-    return "colour" if field == "base_color" else "scalar"
-
-
 def _asset_lines(obj, where, prefix: str, units_origin: tuple, node_origin: tuple) -> list[str]:
     """The one line of an asset file that does not read (:func:`render.scene.asset_import.read_asset`).
 
@@ -427,3 +401,29 @@ def _asset_lines(obj, where, prefix: str, units_origin: tuple, node_origin: tupl
         where, prefix = units_origin
         return [f"{where}: {prefix}.units: '{obj.file}': {problem[len('units: '):]}"]
     return [f"{where}: {prefix}.file: '{obj.file}': {problem}"]
+
+
+def _material_images(material, where, prefix: str) -> list[tuple]:
+    """``(where, key, file, role)`` of a material's images.
+
+    ``role`` is ``(role, encoding, channel)`` of :func:`render.scene.textures.read_texture`
+    for the images the scene reads itself (the principled material's, normal and bump maps);
+    None for a diffuse or plastic ``color`` image, which goes to Mitsuba's reader.
+    """
+    items = []
+    for field, tex in material.image_files():
+        role = texture_role(material, field)
+        spec = None if role is None else (role, getattr(tex, "encoding", None), getattr(tex, "channel", None))
+        items.append((where, f"{prefix}.{field}.file", tex.file, spec))
+    return items
+
+
+def texture_role(material, field: str) -> Optional[str]:
+    """The :mod:`render.scene.textures` role of a material's image ``field`` (None: Mitsuba reads it)."""
+    if field == "normal_map":
+        return "normal"
+    if field == "bump_map":
+        return "height"
+    if field == "color":
+        return None
+    return "colour" if field == "base_color" else "scalar"

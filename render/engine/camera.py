@@ -38,11 +38,13 @@ from ..camera.distortion import fisheye_undistort, undistort
 from ..camera.extrinsics import camera_centre
 from ..camera.intrinsics import pixel_to_normalised
 from ..camera.lens.fresnel import path_transmittance
+from ..camera.lens.system import ray_test
 from ..camera.lens.trace import TraceSurface, trace
 from ..camera.model import CameraModel
 from ..camera.projection import in_image_circle, normalised_ray
 from ..camera.thin_lens import lens_ray
 from ..sensor.channels import RGB_WAVELENGTHS_NM
+from . import pupil_search
 from .slices import row_overlap
 
 PLUGIN = "opencv_camera"
@@ -165,8 +167,9 @@ class OpenCVCamera(mi.Sensor):
         self.pupil_z = _opaque(system.entrance_pupil_z_mm)
         self.r_max = _opaque(system.r_max_mm)
         self.lens_norm = _opaque(system.radiance_scale)
-        self.lens_circle = _opaque(system.image_circle_mm)
-        self.pupil_bounds = mi.Float(np.asarray(system.pupil_bounds, np.float64).ravel())
+        with ray_test(pupil_search.passes, pupil_search.BAND):  # a new f-number or focus: its boxes searched by Dr.Jit, the same as numpy's
+            self.lens_circle = _opaque(system.image_circle_mm)
+            self.pupil_bounds = mi.Float(np.asarray(system.pupil_bounds, np.float64).ravel())
         self.pupil_bins = len(system.pupil_bounds)
         self.chief_aim = mi.Float(np.asarray(system.chief_aim, np.float64))
         self.chief_samples = len(system.chief_aim)

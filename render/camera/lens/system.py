@@ -34,9 +34,12 @@ trace the kernel runs (:mod:`render.camera.lens.trace`):
 
 from __future__ import annotations
 
+import contextlib
+import contextvars
 import math
 from dataclasses import dataclass
 from functools import cached_property
+from typing import Callable
 
 import numpy as np
 
@@ -61,7 +64,8 @@ PUPIL_CELLS_ACROSS = 8
 PUPIL_ZOOMS = 8
 #: sensor radii per bin at which the bounds are traced (its ends and middle)
 PUPIL_RADII_PER_BIN = 3
-#: the search's grids are traced from their edges inwards, this many lines a side at a time
+#: the search's grids are traced from their edges inwards, this many lines a side at a time (numpy's ray test;
+#: another may take wider bands, :func:`ray_test`: the boxes are the whole grid's whatever the band)
 PUPIL_BAND = 2
 #: bins the image circle's search takes at a time, from the edge of the field inwards
 IMAGE_CIRCLE_BINS = 8
@@ -72,6 +76,42 @@ CHIEF_SAMPLES = 513
 #: lens systems kept by :meth:`LensSystem.build`
 CACHE_SIZE = 16
 _CACHE: dict = {}
+
+
+#: the exit-pupil search's ray test and band (:func:`ray_test`); ``None``: numpy's :func:`sensor_rays_pass`
+_RAY_TEST: contextvars.ContextVar = contextvars.ContextVar("lens_ray_test", default=None)
+
+
+@contextlib.contextmanager
+def ray_test(passes_fn: Callable, band: int):
+    """Within the block, the exit-pupil search tests its rays with ``passes_fn``, ``band`` grid lines a side at a time.
+
+    ``passes_fn`` takes and returns what :func:`sensor_rays_pass` does and
+    must give the same answer ray by ray; the render engine passes a
+    compiled one (:mod:`render.engine.pupil_search`: this package imports no
+    Dr.Jit). The boxes do not depend on either choice: the grids' extreme
+    lines that pass are found whatever the band (the search's definition,
+    :meth:`LensSystem._bounds`), only what the search costs.
+    """
+    token = _RAY_TEST.set((passes_fn, int(band)))
+    try:
+        yield
+    finally:
+        _RAY_TEST.reset(token)
+
+
+def sensor_rays_pass(xs, xr, yr, sensor_z_mm: float, rear_z_mm: float, surfaces, indices, refracting) -> np.ndarray:
+    """Whether the rays from sensor points ``(xs, 0, sensor_z_mm)`` towards rear-plane points ``(xr, yr, rear_z_mm)`` pass.
+
+    The exit-pupil search's ray test (numpy; :func:`ray_test` may put a
+    compiled one with the same answers in its place). Arrays broadcast;
+    lens coordinates (mm); :func:`~render.camera.lens.trace.passes` of the
+    rays traced in reverse through ``surfaces``.
+    """
+    zs = np.full_like(xs, sensor_z_mm)
+    d = _unit(xr - xs, yr - 0.0, np.full_like(xs, rear_z_mm - sensor_z_mm))
+    with np.errstate(all="ignore"):  # rays that miss a surface run to inf/NaN and are dropped
+        return passes((xs, np.zeros_like(xs), zs), d, surfaces, indices, refracting, reverse=True)
 
 
 def indices_at(prescription: Prescription, wavelength_nm: float) -> list[float]:
@@ -403,6 +443,7 @@ class LensSystem:
         depth = np.zeros((rows, 4), int)  # lines traced from each side: x low, x high, y low, y high
         found = np.zeros((rows, 4), bool)
         line = np.arange(grid)
+        band = PUPIL_BAND if _RAY_TEST.get() is None else _RAY_TEST.get()[1]
         wavelengths = []
         for wavelength in wavelengths_nm:  # a medium without dispersion: the same rays again
             if self.indices(wavelength) not in wavelengths:
@@ -411,7 +452,7 @@ class LensSystem:
             more = ~found & (depth < grid)
             if not more.any():
                 break
-            depth = np.where(more, np.minimum(depth + PUPIL_BAND, grid), depth)
+            depth = np.where(more, np.minimum(depth + band, grid), depth)
             near = [line[None, :] < depth[:, 0:1], line[None, :] >= grid - depth[:, 1:2],
                     line[None, :] < depth[:, 2:3], line[None, :] >= grid - depth[:, 3:4]]
             want = (near[0] | near[1])[:, :, None] | (near[2] | near[3])[:, None, :]
@@ -433,10 +474,8 @@ class LensSystem:
 
     def _passes(self, xs, xr, yr, indices):
         """Whether the rays from sensor points ``(xs, 0)`` towards rear-plane points ``(xr, yr)`` pass (:meth:`trace_from_sensor`'s ``ok``)."""
-        zs = np.full_like(xs, self.sensor_z_mm)
-        d = _unit(xr - xs, yr - 0.0, np.full_like(xs, self.rear_z_mm - self.sensor_z_mm))
-        with np.errstate(all="ignore"):  # rays that miss a surface run to inf/NaN and are dropped
-            return passes((xs, np.zeros_like(xs), zs), d, self.surfaces, indices, self.refracting, reverse=True)
+        test = sensor_rays_pass if _RAY_TEST.get() is None else _RAY_TEST.get()[0]
+        return test(xs, xr, yr, self.sensor_z_mm, self.rear_z_mm, self.surfaces, indices, self.refracting)
 
     @cached_property
     def half_diagonal_mm(self) -> float:

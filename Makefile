@@ -21,7 +21,7 @@ LLVM = DRJIT_LIBLLVM_PATH="$$(sh tools/ensure_llvm.sh)"
 # PYTHONDONTWRITEBYTECODE set it could not, and every command would compile numpy, colour, ... again.
 unexport PYTHONDONTWRITEBYTECODE
 
-.PHONY: render test bench install clean
+.PHONY: render test bench bench-cycles install clean
 
 install: $(STAMP)
 
@@ -56,5 +56,23 @@ test: $(TEST_STAMP)
 bench: $(TEST_STAMP)
 	$(LLVM) $(BIN)/python bench/run.py
 
+# Blender's Cycles for bench/cycles.py only (docs/performance.md#against-cycles): bpy 4.5, Blender as a Python
+# module, 370 MB and pinned to numpy < 2, so in an environment of its own beside .venv, never in make render or
+# make test. bpy's wheel is for Python 3.11 alone. The X11/GL libraries it links are installed with apt when missing.
+CYCLES_VENV  := .venv-cycles
+CYCLES_STAMP := $(CYCLES_VENV)/.installed
+BPY_LIBS     := libx11-6 libxi6 libxxf86vm1 libxfixes3 libxrender1 libxkbcommon0 libsm6 libgl1
+
+$(CYCLES_STAMP): | $(UV)
+	@$(PYTHON) -c 'import sys; sys.exit(sys.version_info[:2] != (3, 11))' || { echo "bpy 4.5 needs Python 3.11: make bench-cycles PYTHON=python3.11"; exit 2; }
+	test -x $(CYCLES_VENV)/bin/python || $(PYTHON) -m venv --without-pip $(CYCLES_VENV)
+	$(UV) pip install -q --python $(CYCLES_VENV)/bin/python 'bpy==4.5.*'
+	$(CYCLES_VENV)/bin/python -c 'import bpy' 2>/dev/null || { apt-get update -q && apt-get install -y -q $(BPY_LIBS); }
+	$(CYCLES_VENV)/bin/python -c 'import bpy'
+	touch $(CYCLES_STAMP)
+
+bench-cycles: $(TEST_STAMP) $(CYCLES_STAMP)
+	$(LLVM) $(BIN)/python bench/cycles.py --blender-python $(CYCLES_VENV)/bin/python
+
 clean:
-	rm -rf $(VENV) $(TOOLS) outputs/*/
+	rm -rf $(VENV) $(CYCLES_VENV) $(TOOLS) outputs/*/

@@ -19,6 +19,8 @@ import pytest
 import trimesh
 from PIL import Image
 
+from render.scene.asset_data import Texture
+from render.scene.asset_import import read_asset
 from render.scene.assets import asset_problem
 from tests.helpers import ROOT
 
@@ -104,6 +106,24 @@ def test_each_glb_stands_at_the_origin_in_metres(path):
     mesh.merge_vertices(merge_tex=True, merge_norm=True)
     if mesh.is_watertight:
         assert mesh.volume > 0
+
+
+@pytest.mark.parametrize("path", GLBS, ids=lambda p: p.name)
+def test_each_glb_reads_through_the_projects_reader_as_trimesh_reads_it(path):
+    asset = read_asset(path)
+    reference = trimesh.load(path).to_geometry()
+    # the same triangles (trimesh keeps every primitive's vertices) and the same bounds, to float32 rounding
+    assert sum(len(p.faces) for p in asset.parts) == len(reference.faces)
+    assert np.abs(asset.bounds() - reference.bounds).max() <= POSITION_TOL_M
+    gltf = pygltflib.GLTF2().load(str(path))
+    for m in asset.materials:
+        if isinstance(m.base_color, Texture):
+            assert m.base_color.encoding == "srgb"  # glTF: a base colour texture is sRGB
+        if m.normal_map is not None:
+            assert m.normal_map.encoding == "linear" and m.normal_map.channels == 3
+    assert sum(isinstance(m.base_color, Texture) for m in asset.materials) == sum(
+        m.pbrMetallicRoughness.baseColorTexture is not None for m in gltf.materials)
+    assert sum(m.normal_map is not None for m in asset.materials) == sum(m.normalTexture is not None for m in gltf.materials)
 
 
 def normal_maps():

@@ -301,9 +301,9 @@ def build_all(pbd: Path, hdri_pkg: Path | None) -> tuple[list[Built], dict[str, 
                        "the URDF's visual rotation applied; z-up to y-up; roughness 0.3 chosen here"))
 
     # a mug: metres in the file; the URDF's colour (1, 0.2, 0.2)
-    built.append(Built("mug", placed(obj_parts(pbd / "objects/mug.obj", 1.0, Z_UP_TO_Y_UP, material("mug", (1.0, 0.2, 0.2), roughness=0.15))),
+    built.append(Built("mug", placed(obj_parts(pbd / "objects/mug.obj", 1.0, Z_UP_TO_Y_UP, material("mug", (1.0, 0.2, 0.2), roughness=0.3))),
                        src + "objects/mug.urdf, mug.obj", "Erwin Coumans", ZLIB,
-                       "the URDF's colour as the base colour; z-up to y-up; roughness 0.15 (a glaze) chosen here"))
+                       "the URDF's colour as the base colour; z-up to y-up; roughness 0.3 chosen here"))
 
     # a football: the file's is 1 m across; a size-5 ball is 0.22 m (FIFA: 68-70 cm circumference)
     built.append(Built("football", placed(obj_parts(pbd / "soccerball.obj", 0.22, Z_UP_TO_Y_UP, material("football", roughness=0.45),

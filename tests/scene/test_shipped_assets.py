@@ -143,6 +143,30 @@ def test_normal_maps_hold_unit_normals_out_of_the_surface(name, texels):
     assert (n[..., 2] > 0).all()  # tangent space: blue out of the surface
 
 
+def test_the_gravel_slabs_normal_map_raises_what_its_photograph_shows_bright():
+    """The derived normal map follows glTF's convention against the slab's own colour texture.
+
+    tools/make_assets.py takes the gravel photograph's grey as height (bright
+    stones high) and stores the base colour as that grey times a tint whose
+    red is 1: the red channel is the height, to 8-bit rounding. A surface
+    z = h(u, row) has its normal along (-dh/du, +dh/drow, 1) in glTF's tangent
+    space (red +x along +u, green +y towards the top of the image, where rows
+    grow downwards). Computed here with numpy's central differences (not the
+    Sobel filter the build uses), the two agree in direction: correlation
+    0.95 for both components (measured); a flipped axis gives -0.95, a swapped
+    pair about 0. The bound 0.8 leaves room for Sobel's smoothing across the
+    gradient.
+    """
+    gltf = pygltflib.GLTF2().load(str(ASSETS / "gravel_slab.glb"))
+    images = images_of(gltf)
+    (material,) = gltf.materials
+    base = np.asarray(images[gltf.textures[material.pbrMetallicRoughness.baseColorTexture.index].source].convert("RGB"), dtype=np.float64)
+    n = np.asarray(images[gltf.textures[material.normalTexture.index].source].convert("RGB"), dtype=np.float64) / 255.0 * 2.0 - 1.0
+    dh_drow, dh_du = np.gradient(base[..., 0] / 255.0)
+    assert np.corrcoef(n[..., 0].ravel(), -dh_du.ravel())[0, 1] > 0.8
+    assert np.corrcoef(n[..., 1].ravel(), dh_drow.ravel())[0, 1] > 0.8
+
+
 @pytest.mark.parametrize("path", HDRIS, ids=lambda p: p.name)
 def test_each_hdri_is_an_equirectangular_radiance_map(path):
     assert asset_problem(path) is None  # the check `render check` runs on an envmap file

@@ -144,11 +144,12 @@ def obj_parts(obj_file: Path, scale, rotation: np.ndarray, material: dict, textu
     default crease angle; texture coordinates have v flipped to glTF's.
     """
     scene = trimesh.load(obj_file, process=False, force="scene")
+    file_normals = re.search(r"^vn\s", obj_file.read_text(errors="replace"), re.M) is not None
     scale = np.broadcast_to(np.asarray(scale, dtype=float), (3,))
     parts = []
     for mesh in scene.dump():
         has_uv = texture is not None and getattr(mesh.visual, "uv", None) is not None
-        if "vertex_normals" not in mesh._cache and not has_uv:
+        if not file_normals and not has_uv:
             mesh = mesh.smooth_shaded  # hard edges split, smooth ones shared: no normals in the file
         positions = (np.asarray(mesh.vertices) * scale) @ rotation.T
         normals = (np.asarray(mesh.vertex_normals) / scale) @ rotation.T

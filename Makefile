@@ -56,7 +56,7 @@ test: $(TEST_STAMP)
 bench: $(TEST_STAMP)
 	$(LLVM) $(BIN)/python bench/run.py
 
-# Blender's Cycles for bench/cycles.py only (docs/performance.md#against-cycles): bpy 4.5, Blender as a Python
+# Blender's Cycles for bench/cycles.py and bench/cycles_showcase.py only (docs/cycles.md): bpy 4.5, Blender as a Python
 # module, 370 MB and pinned to numpy < 2, so in an environment of its own beside .venv, never in make render or
 # make test. bpy's wheel is for Python 3.11 alone. The X11/GL libraries it links are installed with apt when missing.
 CYCLES_VENV  := .venv-cycles
@@ -73,6 +73,7 @@ $(CYCLES_STAMP): | $(UV)
 
 bench-cycles: $(TEST_STAMP) $(CYCLES_STAMP)
 	$(LLVM) $(BIN)/python bench/cycles.py --blender-python $(CYCLES_VENV)/bin/python
+	$(LLVM) $(BIN)/python bench/cycles_showcase.py --blender-python $(CYCLES_VENV)/bin/python
 
 clean:
 	rm -rf $(VENV) $(CYCLES_VENV) $(TOOLS) outputs/*/

@@ -4,7 +4,7 @@ Mitsuba's own Cornell box (tests/data/mitsuba_cornell_box.toml, the scene of
 bench/samplers.py and of DESIGN.md's Cycles figures) at 320 x 240, path depth
 8, rendered by our engine with the default sampler (``render.sampler``'s
 default, multijitter) and by Cycles (Blender 4.5 as the ``bpy`` module,
-bench/cycles_worker.py in its own environment; CPU, 2 threads, path tracing,
+bench/_cycles_worker.py in its own environment; CPU, 2 threads, path tracing,
 the same depth, no denoiser, no clamping, its default Sobol/blue-noise
 pattern, a 1-pixel box filter as our film's).
 
@@ -105,13 +105,13 @@ def scene_spec(crop, threads: int) -> dict:
 
 
 class Cycles:
-    """The worker process (bench/cycles_worker.py under the bpy environment's Python), one request at a time."""
+    """The worker process (bench/_cycles_worker.py under the bpy environment's Python), one request at a time."""
 
     def __init__(self, python: str, spec: dict, scratch: Path):
         self.scratch = scratch
         path = scratch / "scene.json"
         path.write_text(json.dumps(spec))
-        self.proc = subprocess.Popen([python, str(ROOT / "bench" / "cycles_worker.py"), str(path)], stdin=subprocess.PIPE,
+        self.proc = subprocess.Popen([python, str(ROOT / "bench" / "_cycles_worker.py"), str(path)], stdin=subprocess.PIPE,
                                      stdout=subprocess.PIPE, text=True, bufsize=1)
         self.count = 0
 

@@ -14,7 +14,11 @@ the fixed dataset builds one. Frame 0 of each (the kernel compile, the
 scene load) is not counted; then the frames alternate, and the medians are
 compared. Target: varying / fixed <= 1.1. The plan's validation of every
 frame (which also sets every frame's lens up, to check it) is timed
-per frame too.
+per frame too. A third dataset, *varying, numpy*, is the varying one with
+the exit-pupil search's rays traced by numpy as before
+:mod:`render.engine.pupil_search` (the same boxes, bit for bit), drawing
+its own lens settings (another seed: the varying dataset's set-ups are
+kept, 16 of them, and would be reused): the gain, measured in the same run.
 
 Usage
 -----
@@ -24,6 +28,7 @@ Usage
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import statistics
@@ -42,11 +47,11 @@ VARY = """[dataset.vary]
 """
 
 
-def config(tmp: Path, name: str, frames: int, width: int, height: int, spp: int, vary: bool) -> Path:
+def config(tmp: Path, name: str, frames: int, width: int, height: int, spp: int, vary: bool, seed: int = 0) -> Path:
     path = tmp / f"{name}.toml"
     path.write_text(f"""
 name = "{name}"
-seed = 0
+seed = {seed}
 [scene]
 file = "{ROOT / 'scenes/cornell_box.toml'}"
 [camera]
@@ -70,6 +75,20 @@ frames = {frames}
     return path
 
 
+@contextlib.contextmanager
+def numpy_search():
+    """The worker's exit-pupil search with numpy's ray test and band, as before render.engine.pupil_search."""
+    from render.camera.lens import system as lens_system
+    from render.engine import pupil_search
+
+    kept = pupil_search.passes, pupil_search.BAND
+    pupil_search.passes, pupil_search.BAND = lens_system.sensor_rays_pass, lens_system.PUPIL_BAND
+    try:
+        yield
+    finally:
+        pupil_search.passes, pupil_search.BAND = kept
+
+
 def main() -> int:
     from render.camera.lens import system as lens_system
     from render.dataset.folder import DatasetFolder
@@ -86,20 +105,22 @@ def main() -> int:
         tmp = Path(d)
         runs, plan_s = {}, {}
         plan_dataset(config(tmp, "warm", 2, w, h, args.spp, True))  # imports, glass catalogues: once per process, not per frame
-        for name, vary in (("varying", True), ("fixed", False)):
+        for name, vary in (("varying", True), ("varying, numpy", True), ("fixed", False)):
             t0 = time.perf_counter()
-            plan = plan_dataset(config(tmp, name, args.frames + 1, w, h, args.spp, vary))
+            # the numpy one draws other lens settings (seed 1): the varying one's set-ups are kept and would be reused
+            plan = plan_dataset(config(tmp, name.replace(", ", "_"), args.frames + 1, w, h, args.spp, vary, seed=int(name.endswith("numpy"))))
             plan_s[name] = (time.perf_counter() - t0) / plan.count
-            folder = DatasetFolder(tmp / name)
+            folder = DatasetFolder(tmp / name.replace(", ", "_"))
             folder.prepare(plan, overwrite=True)
             runs[name] = (plan, folder)
         lens_system._CACHE.clear()  # as a worker process that did not plan: each frame sets its lens up itself
 
         def frame(name, index):
             plan, folder = runs[name]
-            t0 = time.perf_counter()
-            folder.append(frame_job(plan, index, tmp / name))
-            return time.perf_counter() - t0
+            with numpy_search() if name.endswith("numpy") else contextlib.nullcontext():
+                t0 = time.perf_counter()
+                folder.append(frame_job(plan, index, tmp / name.replace(", ", "_")))
+                return time.perf_counter() - t0
 
         for name in runs:  # load the scene, compile the kernels
             frame(name, 0)
@@ -109,6 +130,7 @@ def main() -> int:
                 times[name].append(frame(name, i))
     med = {name: statistics.median(t) for name, t in times.items()}
     res = {"size": [w, h], "spp": args.spp, "frames": args.frames, "median_s": med, "ratio": med["varying"] / med["fixed"],
+           "ratio_numpy_search": med["varying, numpy"] / med["fixed"],
            "plan_s_per_frame": plan_s, "all_s": times, "load_average": os.getloadavg()}
     RESULTS.mkdir(parents=True, exist_ok=True)
     (RESULTS / f"lens_dataset_{w}x{h}.json").write_text(json.dumps(res, indent=2))
@@ -116,7 +138,7 @@ def main() -> int:
     print("| dataset | seconds per frame | plan: seconds per frame |\n|---|---|---|")
     for name in runs:
         print(f"| {name} | {med[name]:.3f} | {plan_s[name]:.3f} |")
-    print(f"\nratio varying / fixed: {res['ratio']:.3f} (target 1.1)")
+    print(f"\nratio varying / fixed: {res['ratio']:.3f} (target 1.1); with numpy's search: {res['ratio_numpy_search']:.3f}")
     print(f"load average {', '.join(f'{x:.1f}' for x in res['load_average'])} (2 cores, shared)")
     return 0
 

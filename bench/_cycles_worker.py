@@ -4,7 +4,7 @@ Not part of the package and not run by the suite: it needs ``bpy`` (Blender
 as a Python module, 370 MB, numpy < 2), installed apart in ``.venv-cycles``
 by ``make bench-cycles`` (docs/performance.md#against-cycles).
 
-Protocol: ``python cycles_worker.py SCENE.json``; SCENE (written by
+Protocol: ``python _cycles_worker.py SCENE.json``; SCENE (written by
 bench/cycles.py) holds triangle meshes in the world frame (Y up, metres),
 each with its diffuse reflectance or its emitted radiance (linear Rec.709
 RGB), the pinhole camera (position, look-at point, horizontal field of view,

@@ -16,9 +16,10 @@ compared. Target: varying / fixed <= 1.1. The plan's validation of every
 frame (which also sets every frame's lens up, to check it) is timed
 per frame too. A third dataset, *varying, numpy*, is the varying one with
 the exit-pupil search's rays traced by numpy as before
-:mod:`render.engine.pupil_search` (the same boxes, bit for bit), drawing
-its own lens settings (another seed: the varying dataset's set-ups are
-kept, 16 of them, and would be reused): the gain, measured in the same run.
+:mod:`render.engine.pupil_search` (the same boxes, bit for bit), on the
+same lens settings (each varying frame drops the set-ups kept, all but the
+fixed lens's, so that neither finds the other's): the gain, measured in
+the same run, frame for frame.
 
 Usage
 -----
@@ -107,8 +108,7 @@ def main() -> int:
         plan_dataset(config(tmp, "warm", 2, w, h, args.spp, True))  # imports, glass catalogues: once per process, not per frame
         for name, vary in (("varying", True), ("varying, numpy", True), ("fixed", False)):
             t0 = time.perf_counter()
-            # the numpy one draws other lens settings (seed 1): the varying one's set-ups are kept and would be reused
-            plan = plan_dataset(config(tmp, name.replace(", ", "_"), args.frames + 1, w, h, args.spp, vary, seed=int(name.endswith("numpy"))))
+            plan = plan_dataset(config(tmp, name.replace(", ", "_"), args.frames + 1, w, h, args.spp, vary))
             plan_s[name] = (time.perf_counter() - t0) / plan.count
             folder = DatasetFolder(tmp / name.replace(", ", "_"))
             folder.prepare(plan, overwrite=True)
@@ -117,6 +117,10 @@ def main() -> int:
 
         def frame(name, index):
             plan, folder = runs[name]
+            if name != "fixed":  # the two varying datasets draw the same settings: neither may find the other's set-up kept
+                kept = {k: v for k, v in lens_system._CACHE.items() if (v.f_number, v.focus_distance_m) == (2.8, 3.2)}
+                lens_system._CACHE.clear()
+                lens_system._CACHE.update(kept)
             with numpy_search() if name.endswith("numpy") else contextlib.nullcontext():
                 t0 = time.perf_counter()
                 folder.append(frame_job(plan, index, tmp / name.replace(", ", "_")))

@@ -112,11 +112,11 @@ def frame_job(plan: DatasetPlan, index: int, out_root: str | Path | None = None,
         ``out_root`` is ``None``.
     """
     with _lock:
+        t0 = time.perf_counter()
+        state = _renderer(plan, threads, recycle_after)  # first: the engine started (LLVM checked, Dr.Jit's threads set)
         from ..camera.lens.system import ray_test
         from ..engine import pupil_search
 
-        t0 = time.perf_counter()
-        state = _renderer(plan, threads, recycle_after)  # first: Dr.Jit's threads are set before it runs a kernel
         with ray_test(pupil_search.passes, pupil_search.BAND):  # a real lens's new f-number or focus: its search compiled
             values, loaded = plan.frame(index)
         if plan.varying_objects:

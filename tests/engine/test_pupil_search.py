@@ -8,11 +8,13 @@ numpy's :func:`render.camera.lens.system.sensor_rays_pass` (rays that pass, miss
 surface, are vignetted), and every box of every bin must equal the numpy
 search's (itself checked against the search written out the plain way in
 tests/camera/lens/test_lens_rebuild.py), exactly: a box that moved by one
-rounding would change the rendered image's noise.
+rounding would change the rendered image's noise. End to end, a worker's
+frames of a focus-varying dataset write the same files either way.
 """
 
 from __future__ import annotations
 
+import json
 import math
 
 import numpy as np
@@ -71,3 +73,56 @@ def test_the_dr_jit_search_gives_numpys_boxes_bit_for_bit(name, f_number, focus_
     assert (fast[0, 1] > fast[0, 0]) and not np.isnan(fast).any()  # the centre's bin is lit
     if name.startswith("fisheye"):  # the circle ends inside the sensor: empty bins compared too
         assert not fast[-1].any()
+
+
+def test_a_dataset_frame_writes_the_same_files_with_either_search(tmp_path, monkeypatch):
+    """A worker's frame of a focus-varying dataset, with the Dr.Jit search and with numpy's: the same images and JSON."""
+    from render.dataset.folder import DatasetFolder
+    from render.dataset.plan import plan_dataset
+    from render.dataset.worker import frame_job
+
+    cfg = tmp_path / "varying.toml"
+    cfg.write_text(f"""
+seed = 5
+[scene]
+file = "{ROOT / 'scenes' / 'cornell_box.toml'}"
+[camera]
+model = "lens"
+width = 64
+height = 48
+sensor_width_mm = 24.0
+position = [0.0, 0.95, 3.2]
+look_at = [0.1, 0.68, 0.0]
+[camera.lens]
+prescription = "{LENSES / 'double_gauss_50mm.zmx'}"
+f_number = 2.8
+focus_distance_m = 3.2
+[render]
+spp = 2
+threads = 1
+[dataset]
+frames = 3
+[dataset.vary]
+"camera.lens.f_number" = {{ log_uniform = [2.0, 11.0] }}
+"camera.lens.focus_distance_m" = {{ uniform = [2.5, 4.5] }}
+""")
+    plan = plan_dataset(cfg)
+    files = {}
+    for name, test, band in (("numpy", sensor_rays_pass, lens_system.PUPIL_BAND), ("drjit", pupil_search.passes, pupil_search.BAND)):
+        monkeypatch.setattr(pupil_search, "passes", test)
+        monkeypatch.setattr(pupil_search, "BAND", band)
+        root = tmp_path / name
+        DatasetFolder(root).prepare(plan, overwrite=True)
+        for index in (1, 2):  # each frame sets its own lens up: nothing kept from the plan or the other run
+            lens_system._CACHE.clear()
+            frame_job(plan, index, root)
+        files[name] = {p.relative_to(root): p.read_bytes() for p in sorted((root / "frames").rglob("*")) if p.is_file()}
+    assert files["numpy"].keys() == files["drjit"].keys() and len(files["numpy"]) >= 6  # EXR, PNG, JSON, ... of both frames
+    for path, data in files["numpy"].items():
+        if path.suffix == ".json":  # the JSON's timings are the run's own
+            a, b = (json.loads(x) for x in (data, files["drjit"][path]))
+            for j in (a, b):
+                j.pop("timings_s", None)
+            assert a == b, path
+        else:
+            assert data == files["drjit"][path], path

@@ -113,8 +113,12 @@ def frame_job(plan: DatasetPlan, index: int, out_root: str | Path | None = None,
     """
     with _lock:
         t0 = time.perf_counter()
-        values, loaded = plan.frame(index)
-        state = _renderer(plan, threads, recycle_after)
+        state = _renderer(plan, threads, recycle_after)  # first: the engine started (LLVM checked, Dr.Jit's threads set)
+        from ..camera.lens.system import ray_test
+        from ..engine import pupil_search
+
+        with ray_test(pupil_search.passes, pupil_search.BAND):  # a real lens's new f-number or focus: its search compiled
+            values, loaded = plan.frame(index)
         if plan.varying_objects:
             scene = loaded.scene
             for pipeline in state.pipelines:

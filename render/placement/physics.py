@@ -1,0 +1,365 @@
+"""Physics placement: rigid bodies dropped onto a static support with PyBullet, simulated until at rest.
+
+One PyBullet client per call, in DIRECT mode (no GUI, no threads), with a
+fixed time step, a fixed number of solver iterations and deterministic
+overlapping pairs: the same bodies and start poses give the same final poses
+bit for bit, in any process. Each body collides as the convex parts of its
+render mesh (:mod:`render.placement.decompose`); the support is static and
+exact (a box as a box, a rectangle as a box whose top face it is, anything
+else as its triangle mesh). Gravity is 9.81 m/s^2 along world -y.
+
+Poses are 4x4 rigid maps from the body's own frame to the world. A body's
+own frame is the asset frame (scaled); PyBullet's body frame sits at the
+centre of mass, which :class:`Body` keeps the offset of.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import sys
+from dataclasses import dataclass
+from functools import cached_property
+from pathlib import Path
+from typing import Optional
+
+import numpy as np
+
+from .meshes import Mesh
+
+GRAVITY_MPS2 = 9.81
+#: density of every body (water's): masses only matter relative to each other
+DENSITY_KG_M3 = 1000.0
+#: contact friction (Coulomb), rolling and spinning friction (m): wood on wood, and enough rolling
+#: resistance that a ball or a can comes to rest on a level table within seconds
+LATERAL_FRICTION = 0.5
+ROLLING_FRICTION_M = 0.002
+SPINNING_FRICTION_M = 0.002
+#: thickness of the box a rectangle support is the top face of, metres
+RECTANGLE_THICKNESS_M = 0.1
+#: Bullet's collision margin of a convex hull (PyBullet's default, 1 mm, measured: a hull box rests 0.98 mm
+#: above a box): the shell around the hull that contacts touch. Each part is shrunk by it, so that hull plus
+#: shell is the part again (exactly on its faces, rounded at its edges)
+MARGIN_M = 0.001
+
+
+@dataclass(frozen=True, eq=False)
+class Body:
+    """A rigid body.
+
+    Attributes
+    ----------
+    parts : tuple of ndarray, shape (K_i, 3)
+        Vertices of each convex part in the body's own frame (metres, scale applied).
+    """
+
+    parts: tuple
+
+    @property
+    def com(self) -> np.ndarray:
+        """Centre of mass (3,), own frame: the volume-weighted centroid of the parts' hulls."""
+        return self._mass_properties[1]
+
+    @property
+    def mass_kg(self) -> float:
+        return DENSITY_KG_M3 * self._mass_properties[0]
+
+    @cached_property
+    def _mass_properties(self) -> tuple[float, np.ndarray]:
+        from scipy.spatial import ConvexHull
+
+        vols, cens = [], []
+        for p in self.parts:
+            hull = ConvexHull(p)
+            tri = p[hull.simplices]
+            ref = p.mean(axis=0)
+            v = np.abs(np.einsum("ij,ij->i", tri[:, 0] - ref, np.cross(tri[:, 1] - ref, tri[:, 2] - ref))) / 6.0
+            vols.append(v.sum())
+            cens.append((v[:, None] * (tri.sum(axis=1) + ref) / 4.0).sum(axis=0) / v.sum())
+        vols = np.asarray(vols)
+        return float(vols.sum()), (vols[:, None] * np.asarray(cens)).sum(axis=0) / vols.sum()
+
+    def radius(self) -> float:
+        """Radius of the sphere about the centre of mass holding every part, metres."""
+        return float(max(np.linalg.norm(p - self.com, axis=1).max() for p in self.parts))
+
+
+@dataclass(frozen=True, eq=False)
+class Support:
+    """The static body: a scene object's exact shape, world frame.
+
+    Attributes
+    ----------
+    mesh : Mesh
+        World-frame triangles (the exact render mesh).
+    box_half_extents : ndarray, shape (3,), or None
+        When the object is a box (or a rectangle: a box below its face):
+        half its sides, metres, and ``box_pose`` places it.
+    box_pose : ndarray, shape (4, 4), or None
+        Rigid map from the box's centred frame to the world.
+    """
+
+    mesh: Mesh
+    box_half_extents: Optional[np.ndarray] = None
+    box_pose: Optional[np.ndarray] = None
+
+    @cached_property
+    def inset_vertices(self) -> np.ndarray:
+        """The mesh's vertices as Bullet gets them: :func:`inset` by its margin (computed once)."""
+        return inset(self.mesh)
+
+
+@dataclass
+class SimResult:
+    """What a simulation ended with.
+
+    Attributes
+    ----------
+    poses : list of ndarray, shape (4, 4)
+        Own frame -> world of each body.
+    settled : bool
+        Every body moved and turned less than the rest thresholds allow over the rest window.
+    time_s : float
+        Simulated time.
+    max_speed_mps, max_angular_speed_dps : float
+        The largest mean speeds over the last rest window.
+    moving : list of int
+        Bodies above a threshold over the last rest window (empty when settled).
+    fallen : list of int
+        Bodies that fell off the support (below its lowest point): taken
+        out of the simulation when they did, their poses are where they were then.
+    """
+
+    poses: list
+    settled: bool
+    time_s: float
+    max_speed_mps: float
+    max_angular_speed_dps: float
+    moving: list
+    fallen: list
+
+
+@contextlib.contextmanager
+def _quiet():
+    """Send the C library's stdout and stderr to /dev/null (PyBullet prints its build time and chats)."""
+    sys.stdout.flush()
+    sys.stderr.flush()
+    saved = os.dup(1), os.dup(2)
+    null = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(null, 1)
+        os.dup2(null, 2)
+        yield
+    finally:
+        os.dup2(saved[0], 1)
+        os.dup2(saved[1], 2)
+        for fd in (null, *saved):
+            os.close(fd)
+
+
+def _pybullet():
+    with _quiet():
+        import pybullet
+    return pybullet
+
+
+def _quat(rotation: np.ndarray) -> list[float]:
+    from scipy.spatial.transform import Rotation
+
+    return [float(x) for x in Rotation.from_matrix(rotation).as_quat()]  # x, y, z, w as PyBullet's
+
+
+def _matrix(quat) -> np.ndarray:
+    from scipy.spatial.transform import Rotation
+
+    return Rotation.from_quat(np.asarray(quat, float)).as_matrix()
+
+
+def _world(pb, time_step_s: float, solver_iterations: int) -> int:
+    with _quiet():
+        client = pb.connect(pb.DIRECT)
+    pb.setPhysicsEngineParameter(fixedTimeStep=time_step_s, numSolverIterations=solver_iterations, numSubSteps=0,
+                                 deterministicOverlappingPairs=1, physicsClientId=client)
+    pb.setGravity(0.0, -GRAVITY_MPS2, 0.0, physicsClientId=client)
+    return client
+
+
+def inset(mesh: Mesh, margin_m: float = MARGIN_M) -> np.ndarray:
+    """``mesh``'s vertices moved so that each of its faces lies ``margin_m`` behind itself (against its normal), (N, 3).
+
+    Bullet's triangle meshes have the margin too; each vertex moves by the
+    least-squares ``d`` with ``n_f . d = -margin_m`` for the normals ``n_f`` of
+    the faces around it: exact where at most three distinct planes meet (a
+    box's corner), within the curvature elsewhere.
+    """
+    v, f = mesh.vertices, mesh.faces
+    n = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])
+    length = np.linalg.norm(n, axis=1)
+    keep = length > 1e-12 * max(1.0, float(np.abs(v).max())) ** 2
+    n, f = n[keep] / length[keep, None], f[keep]
+    out = v.copy()
+    around: dict = {}
+    for face, normal in zip(f.tolist(), n):
+        for i in face:
+            around.setdefault(i, []).append(normal)
+    for i, normals in around.items():
+        a = np.unique(np.round(np.asarray(normals), 9), axis=0)
+        d = np.linalg.lstsq(a, np.full(len(a), -margin_m), rcond=None)[0]
+        out[i] = v[i] + d
+    return out
+
+
+def _add_support(pb, client: int, support: Support) -> None:
+    if support.box_half_extents is not None:
+        shape = pb.createCollisionShape(pb.GEOM_BOX, halfExtents=[float(h) for h in support.box_half_extents], physicsClientId=client)
+        pos, orn = support.box_pose[:3, 3], _quat(support.box_pose[:3, :3])
+    else:
+        shape = pb.createCollisionShape(pb.GEOM_MESH, vertices=support.inset_vertices.tolist(), indices=support.mesh.faces.ravel().tolist(),
+                                        flags=pb.GEOM_FORCE_CONCAVE_TRIMESH, physicsClientId=client)
+        pos, orn = np.zeros(3), [0.0, 0.0, 0.0, 1.0]
+    uid = pb.createMultiBody(baseMass=0.0, baseCollisionShapeIndex=shape, basePosition=[float(x) for x in pos],
+                             baseOrientation=orn, physicsClientId=client)
+    pb.changeDynamics(uid, -1, lateralFriction=LATERAL_FRICTION, restitution=0.0, physicsClientId=client)
+
+
+def shrunk(part: np.ndarray, margin_m: float = MARGIN_M) -> np.ndarray:
+    """The vertices of the convex hull of ``part`` with every face moved ``margin_m`` inwards (K, 3).
+
+    A part thinner than twice the margin is kept as it is (it has no inner hull).
+    """
+    from scipy.spatial import ConvexHull, HalfspaceIntersection, QhullError
+
+    eq = ConvexHull(part).equations.copy()  # n . x + b <= 0 inside, n unit
+    eq[:, 3] += margin_m
+    inside = part.mean(axis=0)
+    if not np.all(eq[:, :3] @ inside + eq[:, 3] < -1e-9):
+        return part
+    try:
+        return HalfspaceIntersection(eq, inside).intersections
+    except QhullError:
+        return part
+
+
+def _obj_file(body: Body, folder: Path, index: int) -> Path:
+    """``body``'s shrunk parts about its centre of mass as an OBJ, one object per part: PyBullet makes it a compound of convex hulls."""
+    from scipy.spatial import ConvexHull
+
+    lines, base = [], 1
+    for k, part in enumerate(body.parts):
+        v = shrunk(part) - body.com
+        lines.append(f"o part{k}")
+        lines += [f"v {a!r} {b!r} {c!r}" for a, b, c in v.tolist()]
+        lines += [f"f {i + base} {j + base} {m + base}" for i, j, m in ConvexHull(v).simplices.tolist()]
+        base += len(v)
+    path = folder / f"body{index}.obj"
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def _add_body(pb, client: int, body: Body, pose: np.ndarray, shapes: dict, folder: Path) -> int:
+    com = body.com
+    key = id(body)
+    if key not in shapes:  # one collision shape per distinct body (copies of an asset at one scale share it)
+        shapes[key] = pb.createCollisionShape(pb.GEOM_MESH, fileName=str(_obj_file(body, folder, len(shapes))), physicsClientId=client)
+    centre = pose[:3, :3] @ com + pose[:3, 3]  # PyBullet's body frame is at the centre of mass
+    uid = pb.createMultiBody(baseMass=body.mass_kg, baseCollisionShapeIndex=shapes[key], basePosition=[float(x) for x in centre],
+                             baseOrientation=_quat(pose[:3, :3]), physicsClientId=client)
+    pb.changeDynamics(uid, -1, lateralFriction=LATERAL_FRICTION, rollingFriction=ROLLING_FRICTION_M, spinningFriction=SPINNING_FRICTION_M,
+                      restitution=0.0, activationState=pb.ACTIVATION_STATE_DISABLE_SLEEPING, physicsClientId=client)
+    return uid
+
+
+def simulate(bodies: list[Body], poses: list[np.ndarray], support: Support, duration_s: float, *, time_step_s: float = 1 / 240,
+             solver_iterations: int = 50, rest_speed_mps: Optional[float] = None, rest_angular_speed_dps: float = 1.0,
+             rest_window_s: float = 0.5) -> SimResult:
+    """Drop ``bodies`` from ``poses`` onto ``support`` and simulate.
+
+    Parameters
+    ----------
+    bodies : list of Body
+    poses : list of ndarray, shape (4, 4)
+        Start poses, own frame -> world; start velocities are zero.
+    support : Support
+    duration_s : float
+        The time limit (or the whole time, without a rest threshold).
+    time_step_s : float
+        The fixed step.
+    solver_iterations : int
+    rest_speed_mps, rest_angular_speed_dps : float
+        Stop once every body's mean speeds over the last ``rest_window_s``
+        are below both (the distance its centre of mass moved, m/s; the
+        angle it turned, degrees/s); ``rest_speed_mps = None``: run the
+        whole ``duration_s``.
+    rest_window_s : float
+
+    Returns
+    -------
+    SimResult
+    """
+    import tempfile
+
+    pb = _pybullet()
+    client = _world(pb, time_step_s, solver_iterations)
+    try:
+        _add_support(pb, client, support)
+        shapes: dict = {}
+        with tempfile.TemporaryDirectory(prefix="render-bullet-") as folder:  # PyBullet reads compound shapes from files only
+            uids = [_add_body(pb, client, b, pose, shapes, Path(folder)) for b, pose in zip(bodies, poses)]
+        steps = int(round(duration_s / time_step_s))
+        check_every = max(1, int(round(0.02 / time_step_s)))  # speeds read every 20 ms
+        floor = float(support.mesh.vertices[:, 1].min()) - np.array([b.radius() for b in bodies])
+        final: dict = {}  # fallen body -> its pose when it fell
+        window = max(1, int(round(rest_window_s / time_step_s / check_every)))  # checks per rest window
+        history: list = []  # (centres, quaternions) at each check, the last window + 1 of them
+        step, settled = 0, False
+        lin = ang = np.zeros(len(uids))
+        while step < steps:
+            for _ in range(min(check_every, steps - step)):
+                pb.stepSimulation(physicsClientId=client)
+            step = min(step + check_every, steps)
+            for i, uid in enumerate(uids):
+                if i not in final and pb.getBasePositionAndOrientation(uid, physicsClientId=client)[0][1] < floor[i]:
+                    final[i] = _pose(pb, client, uid, bodies[i])
+                    pb.removeBody(uid, physicsClientId=client)
+            if rest_speed_mps is None:
+                continue
+            history = (history + [_state(pb, client, uids, final)])[-(window + 1):]
+            if len(history) > window:
+                lin, ang = _mean_speeds(history[0], history[-1], window * check_every * time_step_s)
+                if (lin < rest_speed_mps).all() and (ang < rest_angular_speed_dps).all():
+                    settled = True
+                    break
+        out = [final[i] if i in final else _pose(pb, client, uid, b) for i, (b, uid) in enumerate(zip(bodies, uids))]
+    finally:
+        pb.disconnect(physicsClientId=client)
+    moving = [] if settled else np.flatnonzero((lin >= rest_speed_mps) | (ang >= rest_angular_speed_dps)).tolist() if rest_speed_mps else []
+    return SimResult(out, settled, step * time_step_s, float(lin.max(initial=0.0)), float(ang.max(initial=0.0)), moving, sorted(final))
+
+
+def _pose(pb, client: int, uid: int, body: Body) -> np.ndarray:
+    """The body's own frame -> world (4, 4); PyBullet reports its centre of mass."""
+    centre, quat = pb.getBasePositionAndOrientation(uid, physicsClientId=client)
+    m = np.eye(4)
+    m[:3, :3] = _matrix(quat)
+    m[:3, 3] = np.asarray(centre) - m[:3, :3] @ body.com
+    return m
+
+
+def _state(pb, client: int, uids: list[int], gone: dict) -> tuple[np.ndarray, np.ndarray]:
+    """Centres of mass (n, 3) and unit quaternions (n, 4) of the bodies (zeros for those ``gone``)."""
+    c, q = np.zeros((len(uids), 3)), np.tile([0.0, 0.0, 0.0, 1.0], (len(uids), 1))
+    for i, uid in enumerate(uids):
+        if i not in gone:
+            c[i], q[i] = pb.getBasePositionAndOrientation(uid, physicsClientId=client)
+    return c, q
+
+
+def _mean_speeds(before, after, duration_s: float) -> tuple[np.ndarray, np.ndarray]:
+    """Mean linear (m/s) and angular (deg/s) speed of each body between two states ``duration_s`` apart.
+
+    Over a window rather than at an instant: a body resting against a wall
+    jitters at a few degrees per second for single steps without going anywhere.
+    """
+    lin = np.linalg.norm(after[0] - before[0], axis=1) / duration_s
+    dot = np.clip(np.abs(np.einsum("ij,ij->i", after[1], before[1])), 0.0, 1.0)
+    return lin, np.degrees(2 * np.arccos(dot)) / duration_s

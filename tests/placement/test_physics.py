@@ -1,0 +1,82 @@
+"""Physics placement: 10-20 meshes dropped into a bin lie without interpenetrating and stay at rest.
+
+The checks use the render meshes as trimesh reads them from the files, not
+the convex parts the engine collided: a convex decomposition that did not
+cover its mesh, a contact that sinks, a pose reported about the wrong
+origin would all show as a render mesh inside another.
+"""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+import pytest
+
+from render.placement.physics import simulate
+from render.placement.place import load_placement, place
+from tests.placement.conftest import COARSE, penetration_m, world_mesh
+
+#: the acceptance limit (issue 23): no render mesh 1 mm inside another or inside the support
+TOL_M = 1e-3
+#: and no object moves more than 1 mm or turns more than 1 degree in one more second
+REST_M, REST_DEG = 1e-3, 1.0
+
+
+def bin_table(**extra) -> dict:
+    return {"method": "physics", "support": "bin", "region": {"min": [-0.1, 0.68, -0.1], "max": [0.1, 1.7, 0.1]},
+            "decomposition": COARSE, **extra,
+            "groups": [{"name": "parts", "assets": "assets/*.ply", "count": [14, 18], "scale": [0.8, 1.0]}]}
+
+
+@pytest.fixture(scope="module")
+def dropped(bin_scene, asset_dir, cache_dir):
+    scene, walls = bin_scene
+    plan = load_placement(bin_table(), asset_dir / "config.toml", scene, cache_dir=cache_dir)
+    return plan, place(plan, 7, 0), walls
+
+
+def test_a_heap_of_10_to_20(dropped):
+    plan, arr, _ = dropped
+    assert 10 <= len(arr.objects) <= 20
+    assert arr.report["settled"] and not arr.report["fallen"]
+    assert {o.file.name for o in arr.objects} >= {"torus.ply", "ell.ply"}  # the non-convex ones are in the heap
+    assert [o.name for o in arr.objects] == [f"parts/{k}" for k in range(len(arr.objects))]
+    # a heap, not a layer: some object's lowest point is 1 cm above the floor, so it lies on others
+    assert max(world_mesh(o).bounds[0][1] for o in arr.objects) > 0.5 + 0.01
+
+
+def test_no_render_mesh_inside_another_or_the_bin(dropped):
+    _, arr, walls = dropped
+    meshes = [world_mesh(o) for o in arr.objects]
+    worst = 0.0
+    for (i, a), (j, b) in itertools.permutations(enumerate(meshes), 2):
+        worst = max(worst, penetration_m(a, b, seed=i))
+    for i, a in enumerate(meshes):
+        for wall in walls:
+            worst = max(worst, penetration_m(a, wall, seed=i))
+    assert worst <= TOL_M, f"{worst * 1e3:.3f} mm"
+
+
+def test_at_rest_one_second_later(dropped):
+    """Simulated on for 1 s from the final poses (no rest test, no early stop), every point moves <= 1 mm, every object turns <= 1 deg."""
+    plan, arr, _ = dropped
+    poses = [o.pose for o in arr.objects]
+    later = simulate(arr.bodies, poses, plan.support, 1.0, time_step_s=plan.spec.time_step_s,
+                     solver_iterations=plan.spec.solver_iterations, rest_speed_mps=None)
+    assert not later.fallen
+    for o, before, after in zip(arr.objects, poses, later.poses):
+        v = world_mesh(o).vertices
+        v_after = (v - before[:3, 3]) @ before[:3, :3] @ after[:3, :3].T + after[:3, 3]  # the same points carried by the new pose
+        moved = np.linalg.norm(v_after - v, axis=1).max()
+        turn = np.degrees(np.arccos(np.clip((np.trace(before[:3, :3].T @ after[:3, :3]) - 1) / 2, -1, 1)))
+        assert moved <= REST_M and turn <= REST_DEG, (o.name, moved, turn)
+
+
+def test_same_seed_same_poses(dropped, bin_scene, asset_dir, cache_dir):
+    plan, arr, _ = dropped
+    again = place(load_placement(bin_table(), asset_dir / "config.toml", bin_scene[0], cache_dir=cache_dir), 7, 0)
+    assert [o.name for o in again.objects] == [o.name for o in arr.objects]
+    assert all(np.array_equal(a.pose, b.pose) and a.file == b.file and a.scale == b.scale for a, b in zip(arr.objects, again.objects))
+    other = place(plan, 7, 1)  # negative control: another frame is another heap
+    assert len(other.objects) != len(arr.objects) or not all(np.array_equal(a.pose, b.pose) for a, b in zip(arr.objects, other.objects))

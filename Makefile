@@ -1,6 +1,6 @@
 # Two entry points that work on a fresh Debian machine:
 #   make render   install the runtime (the package and what rendering needs), render configs/cornell_box.toml into outputs/
-#   make test     install the runtime and the test, dask, video and events extras, run the whole test suite
+#   make test     install the runtime and the test, dask, video, events and placement extras, run the whole test suite
 PYTHON ?= python3
 VENV   := .venv
 BIN    := $(VENV)/bin
@@ -39,9 +39,9 @@ $(STAMP): pyproject.toml tools/runtime-overrides.txt | $(UV)
 	$(BIN)/python -m compileall -q render
 	touch $(STAMP)
 
-# the suite's extras on top: its outside references (rayoptics brings the Qt), Dask, the MP4 encoder, the event-file writers
+# the suite's extras on top: its outside references (rayoptics brings the Qt), Dask, the MP4 encoder, the event-file writers, placement's physics
 $(TEST_STAMP): $(STAMP)
-	$(UV_PIP) -e '.[test,dask,video,events]'
+	$(UV_PIP) -e '.[test,dask,video,events,placement]'
 	touch $(TEST_STAMP)
 
 render: $(STAMP)

@@ -27,7 +27,7 @@ LAYERS = [
     {"sensor", "events"},
     {"isp"},
     {"scene"},
-    {"labels"},
+    {"labels", "placement"},
     {"engine"},
     {"config", "frame", "auto_spp", "rig", "prefetch"},
     {"dof", "dataset", "demo", "sequence"},

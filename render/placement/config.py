@@ -16,11 +16,15 @@ from typing import Annotated, Literal, Optional
 
 from pydantic import Field, model_validator
 
-from ..errors import KeyedError
+from ..errors import InputError, KeyedError
 from ..validation import Distinct, FileName, PositiveFloat, Strict, Vec3, typed_union
 
 #: the largest number of objects one group may ask for per frame
 MAX_COUNT = 1000
+
+class PlacementError(InputError):
+    """A frame's placement failed: the region cannot hold its objects, or objects still move (or fell off) at the time limit."""
+
 
 Count = Annotated[list[Annotated[int, Field(ge=0, le=MAX_COUNT)]], Field(min_length=2, max_length=2)]
 ScaleRange = Annotated[list[PositiveFloat], Field(min_length=2, max_length=2)]

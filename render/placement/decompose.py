@@ -130,7 +130,10 @@ def convex_parts(mesh: Mesh, params: Decomposition, where: str, cache_dir: str |
                 return parts
         except (OSError, ValueError, IndexError):  # absent or unreadable: computed again
             pass
-    parts = [mesh.vertices.copy()] if _is_convex(mesh) else _run_coacd(mesh, params)
+    try:
+        parts = [mesh.vertices.copy()] if _is_convex(mesh) else _run_coacd(mesh, params)
+    except RuntimeError as e:  # CoACD's C++ errors arrive as RuntimeError
+        raise ConfigError(f"{where}: the mesh cannot be decomposed into convex parts (CoACD: {e})")
     parts = [p for p in parts if len(p) >= 4 and np.linalg.matrix_rank(p - p.mean(axis=0), tol=1e-9) == 3]
     if not parts:
         raise ConfigError(f"{where}: the mesh cannot be decomposed into convex parts (CoACD found no part with volume)")

@@ -1,9 +1,10 @@
 """The triangle meshes placement works on: assets read once, the support's exact shape, a ray cast down.
 
 A :class:`Mesh` is ``(vertices, faces)`` in metres in its own frame. Asset
-files are read by :func:`read_mesh`, the one place that knows how (the
-switch to the project's asset readers is one line there). The support is
-the scene object as the renderer draws it (:func:`support_mesh`).
+files are read by :func:`read_mesh` through the renderer's own readers
+(:func:`render.scene.asset_import.read_asset`), so placement collides the
+very triangles that are rendered. The support is the scene object as the
+renderer draws it (:func:`support_mesh`).
 """
 
 from __future__ import annotations
@@ -16,8 +17,6 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import ConfigError
-
-UNITS_M = {"m": 1.0, "cm": 0.01, "mm": 0.001}
 
 
 @dataclass(frozen=True, eq=False)
@@ -60,11 +59,12 @@ class Mesh:
 
 
 def read_mesh(file: str | Path, units: str, where: str) -> Mesh:
-    """Read an asset file's triangles (every part, in the asset frame) in metres.
+    """Read an asset file's triangles (every part, in the asset frame) in metres, as the renderer reads them.
 
     Parameters
     ----------
     file : str or pathlib.Path
+        A ``.glb``, ``.gltf``, ``.obj`` or ``.ply`` file (:func:`render.scene.asset_import.read_asset`).
     units : {"m", "cm", "mm"}
         The file's length unit.
     where : str
@@ -75,18 +75,20 @@ def read_mesh(file: str | Path, units: str, where: str) -> Mesh:
     ConfigError
         The file cannot be read or holds no triangles.
     """
-    import trimesh
+    from ..scene.asset_data import AssetError
+    from ..scene.asset_import import read_asset
 
     try:
-        loaded = trimesh.load(str(file), force="mesh", process=False)
-    except Exception as e:  # trimesh raises many kinds for a broken file
-        raise ConfigError(f"{where}: cannot read '{file}' ({type(e).__name__}: {e})")
-    if not isinstance(loaded, trimesh.Trimesh) or len(loaded.faces) == 0:
+        asset = read_asset(file, units)
+    except AssetError as e:
+        raise ConfigError(f"{where}: '{file}': {e}")
+    parts = [p for p in asset.parts if len(p.faces)]
+    if not parts:
         raise ConfigError(f"{where}: '{file}' holds no triangles")
-    v = np.asarray(loaded.vertices, np.float64) * UNITS_M[units]
-    if not np.isfinite(v).all():
-        raise ConfigError(f"{where}: '{file}' has vertices that are not finite numbers")
-    return Mesh(v, np.asarray(loaded.faces, np.int64))
+    offsets = np.cumsum([0] + [len(p.positions) for p in parts])
+    v = np.concatenate([np.asarray(p.positions, np.float64) for p in parts])
+    f = np.concatenate([np.asarray(p.faces, np.int64) + o for p, o in zip(parts, offsets)])
+    return Mesh(v, f)
 
 
 def _box(size) -> Mesh:
@@ -131,10 +133,10 @@ def support_mesh(obj, where: str) -> Mesh:
     elif obj.shape == "cylinder":
         m = trimesh.creation.cylinder(radius=obj.radius, height=obj.length, sections=256)
         local = Mesh(np.asarray(m.vertices, float) + [0, 0, obj.length / 2], np.asarray(m.faces, np.int64))
-    elif obj.shape == "mesh":
-        local = read_mesh(obj.file, "m", where)
+    elif obj.shape in ("mesh", "asset"):
+        local = read_mesh(obj.file, obj.units if obj.shape == "asset" else "m", where)
     else:
-        raise ConfigError(f"{where}: a {obj.shape} cannot be a support (a box, rectangle, disk, sphere, cylinder or mesh can)")
+        raise ConfigError(f"{where}: a {obj.shape} cannot be a support (a box, rectangle, disk, sphere, cylinder, mesh or asset can)")
     return local.transformed(obj.to_world())
 
 

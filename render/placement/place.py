@@ -21,21 +21,18 @@ from typing import Optional
 import numpy as np
 from pydantic import ValidationError
 
-from ..errors import ConfigError, InputError
+from ..errors import ConfigError
 from ..seeds import FrameSeeds
 from ..validation import validation_lines
-from .config import Placement
+from .config import Placement, PlacementError
 from .decompose import convex_parts
 from .meshes import Mesh, ray_down, read_mesh, support_mesh
 from .physics import RECTANGLE_THICKNESS_M, Body, Support, simulate
+from .rotations import random_rotation
 
 #: the densest random packing start poses may ask of the region: random sequential addition of
 #: spheres jams at 38 % of the volume (Cooper 1988, Phys. Rev. A 38, 522), so 30 % keeps tries few
 START_PACKING = 0.30
-
-
-class PlacementError(InputError):
-    """A frame's placement failed (the region cannot hold the objects, objects still moving at the time limit)."""
 
 
 @dataclass(frozen=True)
@@ -204,6 +201,18 @@ def _check_fit(plan: PlacementPlan) -> None:
                           "enlarge the region or lower the counts")
 
 
+#: the modules each method needs beyond the runtime install: the ``placement`` extra
+#: (``pip install 'render[placement]'``; ``make test`` installs it), kept out because PyBullet weighs 100 MB
+METHOD_MODULES = {"physics": ("pybullet", "coacd", "fcl"), "scatter": ("fcl",)}
+
+
+def missing_modules(method: str) -> list[str]:
+    """The modules ``method`` needs that are not installed (found without importing them)."""
+    from importlib.util import find_spec
+
+    return [m for m in METHOD_MODULES[method] if find_spec(m) is None]
+
+
 def load_placement(table: dict, file: str | Path, scene, prefix: str = "placement", cache_dir: str | Path | None = None) -> PlacementPlan:
     """Validate a ``[placement]`` table and everything it names.
 
@@ -231,6 +240,10 @@ def load_placement(table: dict, file: str | Path, scene, prefix: str = "placemen
         spec = Placement.model_validate(table)
     except ValidationError as e:
         raise ConfigError(validation_lines(file, e, prefix))
+    missing = missing_modules(spec.method)
+    if missing:
+        raise ConfigError(f"{file}: {prefix}.method: {spec.method!r} needs the placement extra ({', '.join(missing)} not installed): "
+                          "pip install -e '.[placement]' (make test installs it)")
     plan = PlacementPlan(spec, file, prefix, [], None, spec.support)
     for i, g in enumerate(spec.groups):
         where = plan.where(f"groups[{i}].assets")
@@ -265,14 +278,6 @@ def _draw(plan: PlacementPlan, rng: np.random.Generator) -> list[tuple[int, int,
         scales = rng.uniform(s_lo, s_hi, size=n)
         out += [(gi, int(a), float(s), f"{g.name}/{k}") for k, (a, s) in enumerate(zip(picks, scales))]
     return out
-
-
-def random_rotation(rng: np.random.Generator) -> np.ndarray:
-    """A rotation uniform over SO(3) (a normalised 4-D Gaussian is a uniform unit quaternion), (3, 3)."""
-    from scipy.spatial.transform import Rotation
-
-    q = rng.normal(size=4)
-    return Rotation.from_quat(q / np.linalg.norm(q)).as_matrix()
 
 
 def _start_poses(plan: PlacementPlan, bodies: list[Body], rng: np.random.Generator) -> list[np.ndarray]:

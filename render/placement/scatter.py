@@ -15,7 +15,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from .config import PlacementError
 from .meshes import Mesh, ray_down
+from .rotations import align_y, random_rotation, turn_y
 
 #: clearance between a scattered object and the surface it stands on, metres: FCL reports
 #: touching triangles as a collision, and 0.1 mm is far below what a camera resolves
@@ -32,31 +34,12 @@ def _bvh(mesh: Mesh):
     return bvh
 
 
-def _turn_y(angle: float) -> np.ndarray:
-    c, s = np.cos(angle), np.sin(angle)
-    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
-
-
-def _align_y(n: np.ndarray) -> np.ndarray:
-    """The smallest rotation taking +y to the unit vector ``n`` (Rodrigues), (3, 3)."""
-    y = np.array([0.0, 1.0, 0.0])
-    axis, c = np.cross(y, n), float(y @ n)
-    s = float(np.linalg.norm(axis))
-    if s < 1e-12:
-        return np.eye(3) if c > 0 else np.diag([1.0, -1.0, -1.0])
-    k = axis / s
-    kx = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
-    return np.eye(3) + s * kx + (1 - c) * (kx @ kx)
-
-
 def _candidate(plan, mesh: Mesh, upright: bool, rng: np.random.Generator):
     """One random pose (4, 4) of ``mesh`` (its own frame, scaled), or None when the draw lands nowhere."""
-    from .place import random_rotation
-
     lo, hi = np.asarray(plan.spec.region.min), np.asarray(plan.spec.region.max)
     pose = np.eye(4)
     if plan.support is None:
-        rot = _turn_y(rng.uniform(0, 2 * np.pi)) if upright else random_rotation(rng)
+        rot = turn_y(rng.uniform(0, 2 * np.pi)) if upright else random_rotation(rng)
         v = mesh.vertices @ rot.T
         vmin, vmax = v.min(axis=0), v.max(axis=0)
         room = (hi - lo) - (vmax - vmin)
@@ -71,7 +54,7 @@ def _candidate(plan, mesh: Mesh, upright: bool, rng: np.random.Generator):
     if hit is None or hit[0] < lo[1]:
         return None
     y, n = hit
-    rot = _align_y(n) @ _turn_y(angle) if upright else free
+    rot = align_y(n) @ turn_y(angle) if upright else free
     v = mesh.vertices @ rot.T
     centre = 0.5 * (v.min(axis=0) + v.max(axis=0))
     lift = GAP_M - (v @ n).min()
@@ -91,12 +74,10 @@ def scatter(plan, drawn: list, rng: np.random.Generator) -> list[np.ndarray]:
 
     Raises
     ------
-    render.placement.place.PlacementError
+    render.placement.config.PlacementError
         An object found no free pose in ``max_tries`` candidates.
     """
     import fcl
-
-    from .place import PlacementError
 
     manager = fcl.DynamicAABBTreeCollisionManager()
     keep = []  # the managed objects must outlive the manager's use of them

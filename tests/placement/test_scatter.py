@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 import trimesh
 
-from render.placement.place import PlacementError, load_placement, place
+from render.placement.config import PlacementError
+from render.placement.place import load_placement, place
 from render.placement.scatter import GAP_M
 from tests.placement.conftest import world_mesh
 

@@ -18,7 +18,7 @@ from __future__ import annotations
 import contextlib
 import os
 import sys
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
 from typing import Optional
@@ -128,6 +128,8 @@ class SimResult:
     fallen : list of int
         Bodies that fell off the support (below its lowest point): taken
         out of the simulation when they did, their poses are where they were then.
+    trajectory : list of (float, list of ndarray)
+        With ``record_period_s``: (time in seconds, every body's pose) from 0 on.
     """
 
     poses: list
@@ -137,6 +139,7 @@ class SimResult:
     max_angular_speed_dps: float
     moving: list
     fallen: list
+    trajectory: list = field(default_factory=list)
 
 
 @contextlib.contextmanager
@@ -271,7 +274,7 @@ def _add_body(pb, client: int, body: Body, pose: np.ndarray, shapes: dict, folde
 
 def simulate(bodies: list[Body], poses: list[np.ndarray], support: Support, duration_s: float, *, time_step_s: float = 1 / 240,
              solver_iterations: int = 50, rest_speed_mps: Optional[float] = None, rest_angular_speed_dps: float = 1.0,
-             rest_window_s: float = 0.5) -> SimResult:
+             rest_window_s: float = 0.5, record_period_s: Optional[float] = None) -> SimResult:
     """Drop ``bodies`` from ``poses`` onto ``support`` and simulate.
 
     Parameters
@@ -291,6 +294,10 @@ def simulate(bodies: list[Body], poses: list[np.ndarray], support: Support, dura
         angle it turned, degrees/s); ``rest_speed_mps = None``: run the
         whole ``duration_s``.
     rest_window_s : float
+    record_period_s : float, optional
+        Also keep every body's pose every ``record_period_s`` (rounded to
+        whole steps; ``1 / fps`` of a sequence that shows the fall), from
+        the start poses at time 0.
 
     Returns
     -------
@@ -313,10 +320,15 @@ def simulate(bodies: list[Body], poses: list[np.ndarray], support: Support, dura
         history: list = []  # (centres, quaternions) at each check, the last window + 1 of them
         step, settled = 0, False
         lin = ang = np.zeros(len(uids))
+        record_every = max(1, int(round(record_period_s / time_step_s))) if record_period_s else 0
+        trajectory = [(0.0, [p.copy() for p in poses])] if record_every else []
         while step < steps:
             for _ in range(min(check_every, steps - step)):
                 pb.stepSimulation(physicsClientId=client)
-            step = min(step + check_every, steps)
+                step += 1
+                if record_every and step % record_every == 0:
+                    trajectory.append((step * time_step_s, [final[i] if i in final else _pose(pb, client, uid, b)
+                                                            for i, (b, uid) in enumerate(zip(bodies, uids))]))
             for i, uid in enumerate(uids):
                 if i not in final and pb.getBasePositionAndOrientation(uid, physicsClientId=client)[0][1] < floor[i]:
                     final[i] = _pose(pb, client, uid, bodies[i])
@@ -333,7 +345,8 @@ def simulate(bodies: list[Body], poses: list[np.ndarray], support: Support, dura
     finally:
         pb.disconnect(physicsClientId=client)
     moving = [] if settled else np.flatnonzero((lin >= rest_speed_mps) | (ang >= rest_angular_speed_dps)).tolist() if rest_speed_mps else []
-    return SimResult(out, settled, step * time_step_s, float(lin.max(initial=0.0)), float(ang.max(initial=0.0)), moving, sorted(final))
+    return SimResult(out, settled, step * time_step_s, float(lin.max(initial=0.0)), float(ang.max(initial=0.0)), moving, sorted(final),
+                     trajectory)
 
 
 def _pose(pb, client: int, uid: int, body: Body) -> np.ndarray:

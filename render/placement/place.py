@@ -83,11 +83,15 @@ class Arrangement:
         frame's JSON ``placement`` block.
     bodies : list of render.placement.physics.Body
         Physics: the rigid body of each object (to simulate on from the poses).
+    trajectory : list of (float, dict)
+        Physics with ``record_period_s``: (time in seconds from the drop,
+        name -> pose (4, 4)) of the fall, the start poses first.
     """
 
     objects: list
     report: dict
     bodies: list = field(default_factory=list)
+    trajectory: list = field(default_factory=list)
 
 
 @dataclass
@@ -312,7 +316,7 @@ def _body(plan: PlacementPlan, group: int, asset: int, scale: float) -> Body:
     return plan._bodies[key]
 
 
-def place(plan: PlacementPlan, seed: int, frame: int) -> Arrangement:
+def place(plan: PlacementPlan, seed: int, frame: int, record_period_s: Optional[float] = None) -> Arrangement:
     """The placed objects of one frame.
 
     Parameters
@@ -322,6 +326,9 @@ def place(plan: PlacementPlan, seed: int, frame: int) -> Arrangement:
         The config's root seed.
     frame : int
         The frame index.
+    record_period_s : float, optional
+        Physics: also record the fall, every object's pose every
+        ``record_period_s`` seconds (``Arrangement.trajectory``).
 
     Raises
     ------
@@ -336,12 +343,13 @@ def place(plan: PlacementPlan, seed: int, frame: int) -> Arrangement:
         from .scatter import scatter
 
         poses = scatter(plan, drawn, rng)
-        report, bodies = {"method": "scatter"}, []
+        report, bodies, trajectory = {"method": "scatter"}, [], []
     else:
         bodies = [_body(plan, g, a, s) for g, a, s, _ in drawn]
         start = _start_poses(plan, bodies, rng)
         sim = simulate(bodies, start, plan.support, spec.settle_s, time_step_s=spec.time_step_s, solver_iterations=spec.solver_iterations,
-                       rest_speed_mps=spec.rest_speed_mps, rest_angular_speed_dps=spec.rest_angular_speed_dps, rest_window_s=spec.rest_window_s)
+                       rest_speed_mps=spec.rest_speed_mps, rest_angular_speed_dps=spec.rest_angular_speed_dps, rest_window_s=spec.rest_window_s,
+                       record_period_s=record_period_s)
         poses = sim.poses
         moving = [drawn[i][3] for i in sim.moving]
         fallen = [drawn[i][3] for i in sim.fallen]
@@ -356,6 +364,7 @@ def place(plan: PlacementPlan, seed: int, frame: int) -> Arrangement:
                                  f"raise settle_s, or set {plan.prefix}.unsettled = \"render\"")
         kept = [i for i in range(len(drawn)) if i not in sim.fallen]
         drawn, poses, bodies = [drawn[i] for i in kept], [poses[i] for i in kept], [bodies[i] for i in kept]
+        trajectory = [(t, {drawn[k][3]: at[i] for k, i in enumerate(kept)}) for t, at in sim.trajectory]
     objects = [Placed(name, plan.spec.groups[g].name, plan.assets[g][a].file, plan.spec.groups[g].units, s, pose, plan.spec.groups[g].label)
                for (g, a, s, name), pose in zip(drawn, poses)]
-    return Arrangement(objects, report, bodies)
+    return Arrangement(objects, report, bodies, trajectory)

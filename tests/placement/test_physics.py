@@ -80,3 +80,20 @@ def test_same_seed_same_poses(dropped, bin_scene, asset_dir, cache_dir):
     assert all(np.array_equal(a.pose, b.pose) and a.file == b.file and a.scale == b.scale for a, b in zip(arr.objects, again.objects))
     other = place(plan, 7, 1)  # negative control: another frame is another heap
     assert len(other.objects) != len(arr.objects) or not all(np.array_equal(a.pose, b.pose) for a, b in zip(arr.objects, other.objects))
+
+
+def test_the_fall_recorded(table_scene, asset_dir, cache_dir):
+    """At 24 fps (10 steps of 1/240 s): samples at k/24 s from the start poses; a ball falls as g t^2 / 2 until it lands, then lies where place() says."""
+    table = {"method": "physics", "support": "table", "region": {"min": [-0.05, 0.9, -0.05], "max": [0.05, 1.0, 0.05]},
+             "groups": [{"name": "ball", "assets": ["assets/sphere.ply"], "count": [1, 1]}]}
+    arr = place(load_placement(table, asset_dir / "config.toml", table_scene, cache_dir=cache_dir), 0, 0, record_period_s=1 / 24)
+    times = [t for t, _ in arr.trajectory]
+    assert times == [k * 10 / 240 for k in range(len(times))]  # the step's own time: k steps of exactly 1/240 s
+    y = np.array([at["ball/0"][1, 3] for _, at in arr.trajectory])
+    fall = y[0] - y[:3]
+    # free fall for the first two samples (the ball starts >= 0.125 m above the table): Bullet's symplectic Euler
+    # lands within one step's g dt t of g t^2 / 2
+    t = np.array(times[:3])
+    assert np.allclose(fall, 9.81 * t**2 / 2, rtol=0, atol=9.81 * t / 240 + 1e-12)
+    assert times[-1] <= arr.report["time_s"] < times[-1] + 1 / 24  # recorded up to the end
+    assert y[-1] == pytest.approx(0.75 + 0.025, abs=1e-3)  # resting on the top: its radius above it, within the contact's 1 mm

@@ -69,6 +69,19 @@ class Placed:
         m[:3, :3] *= self.scale
         return m
 
+    def scene_object(self) -> dict:
+        """The object as a scene file's ``[[objects]]`` table: ``shape = "asset"`` with this pose.
+
+        ``rotation_deg`` is the scene format's (about x, then y, then z, fixed
+        axes: ``R = Rz Ry Rx``), so :meth:`render.scene.description.Object.to_world`
+        of the table is :meth:`to_world`.
+        """
+        from scipy.spatial.transform import Rotation
+
+        angles = Rotation.from_matrix(self.pose[:3, :3]).as_euler("xyz", degrees=True)  # extrinsic x, y, z: Rz Ry Rx
+        return {"name": self.name, "shape": "asset", "file": str(self.file), "units": self.units,
+                "position": [float(x) for x in self.pose[:3, 3]], "rotation_deg": [float(a) for a in angles], "scale": float(self.scale)}
+
 
 @dataclass
 class Arrangement:
@@ -284,8 +297,30 @@ def _draw(plan: PlacementPlan, rng: np.random.Generator) -> list[tuple[int, int,
     return out
 
 
+def _lowest_free_y(x: float, z: float, r: float, y_lo: float, centres: list, radii: list) -> float:
+    """The lowest height >= ``y_lo`` of a sphere of radius ``r`` at (x, z) that overlaps none of the placed spheres."""
+    blocked = []
+    for c, r2 in zip(centres, radii):
+        d2 = (c[0] - x) ** 2 + (c[2] - z) ** 2
+        if d2 < (r + r2) ** 2:
+            h = np.sqrt((r + r2) ** 2 - d2)
+            blocked.append((c[1] - h, c[1] + h))
+    y = y_lo
+    for lo, hi in sorted(blocked):  # up through the intervals that block the vertical at (x, z), lowest first
+        if lo >= y:
+            break  # free between y and the next interval
+        y = max(y, hi)
+    return y
+
+
 def _start_poses(plan: PlacementPlan, bodies: list[Body], rng: np.random.Generator) -> list[np.ndarray]:
-    """Random start poses inside the region whose bounding spheres (about the centres of mass) do not overlap."""
+    """Random start poses inside the region whose bounding spheres (about the centres of mass) do not overlap.
+
+    Each object gets a random rotation and a random point of the region's
+    footprint, and the lowest height there at which its sphere is clear of
+    those placed before it (a column filled from the bottom, so a tall
+    region takes many objects); a height above the region's top is tried again.
+    """
     lo, hi = np.asarray(plan.spec.region.min), np.asarray(plan.spec.region.max)
     centres, radii, poses = [], [], []
     for k, body in enumerate(bodies):
@@ -294,12 +329,14 @@ def _start_poses(plan: PlacementPlan, bodies: list[Body], rng: np.random.Generat
             raise PlacementError(f"{plan.where('region')}: object {k} ({2 * r:.3g} m across) does not fit the start region")
         for _ in range(plan.spec.max_tries):
             rot = random_rotation(rng)
-            c = rng.uniform(lo + r, hi - r)
-            if all(np.linalg.norm(c - c2) >= r + r2 for c2, r2 in zip(centres, radii)):
+            x, z = rng.uniform(lo[[0, 2]] + r, hi[[0, 2]] - r)
+            y = _lowest_free_y(x, z, r, lo[1] + r, centres, radii)
+            if y <= hi[1] - r:
                 break
         else:
             raise PlacementError(f"{plan.where('region')}: cannot hold {len(bodies)} objects: no start pose without overlap "
                                  f"for object {k} after {plan.spec.max_tries} tries ({plan.prefix}.max_tries); enlarge the region or lower the counts")
+        c = np.array([x, y, z])
         centres.append(c)
         radii.append(r)
         m = np.eye(4)

@@ -90,3 +90,15 @@ def test_rotations():
     for n in ([0.0, 1.0, 0.0], [0.0, -1.0, 0.0], [0.6, 0.8, 0.0], [0.0, 0.6, -0.8]):
         assert np.allclose(align_y(np.array(n)) @ [0, 1, 0], n, atol=1e-12)
     assert np.allclose(turn_y(np.pi / 2) @ [0, 0, 1], [1, 0, 0], atol=1e-12)  # +z to +x: counter-clockwise from above
+
+
+def test_start_poses_stack_without_overlap():
+    """The lowest clear height: on the floor when nothing is below, on top of a sphere straight below, in the gap between two."""
+    from render.placement.place import _lowest_free_y
+
+    assert _lowest_free_y(0, 0, 0.1, 1.0, [], []) == 1.0
+    assert _lowest_free_y(0, 0, 0.1, 1.0, [np.array([0, 1.0, 0])], [0.1]) == pytest.approx(1.2)
+    assert _lowest_free_y(0.1, 0, 0.1, 1.0, [np.array([0, 1.0, 0])], [0.1]) == pytest.approx(1.0 + np.sqrt(0.04 - 0.01))
+    gap = [np.array([0, 1.0, 0]), np.array([0, 1.5, 0])]  # 0.3 m between their surfaces: room for a 0.2 m ball
+    assert _lowest_free_y(0, 0, 0.1, 1.0, gap, [0.1, 0.1]) == pytest.approx(1.2)
+    assert _lowest_free_y(0, 0, 0.2, 1.0, gap, [0.1, 0.1]) == pytest.approx(1.8)  # no room for 0.4 m: above both

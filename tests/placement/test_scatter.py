@@ -91,3 +91,14 @@ def test_same_seed_same_poses_any_order(table_scene, asset_dir):
         assert [o.name for o in a.objects] == [o.name for o in b.objects]
         assert all(np.array_equal(x.pose, y.pose) and x.file == y.file for x, y in zip(a.objects, b.objects))
     assert not np.array_equal(forward[0].objects[0].pose, forward[1].objects[0].pose)  # frames differ
+
+
+def test_a_placed_object_as_a_scene_object(table_scene, asset_dir):
+    """The scene format's own transform of scene_object() (rotation_deg, scale, position) is the placed to_world."""
+    from render.scene.description import Scene
+
+    arr = place(load_placement(on_table(upright=False, scale=[0.5, 1.5]), asset_dir / "config.toml", table_scene), 4, 0)
+    scene = Scene.model_validate({"objects": [o.scene_object() for o in arr.objects]})
+    for o, obj in zip(arr.objects, scene.objects):
+        assert obj.shape == "asset" and obj.name == o.name
+        assert np.allclose(obj.to_world(), o.to_world(), rtol=0, atol=1e-12)

@@ -37,10 +37,15 @@ ROLLING_FRICTION_M = 0.002
 SPINNING_FRICTION_M = 0.002
 #: thickness of the box a rectangle support is the top face of, metres
 RECTANGLE_THICKNESS_M = 0.1
-#: Bullet's collision margin of a convex hull (PyBullet's default, 1 mm, measured: a hull box rests 0.98 mm
-#: above a box): the shell around the hull that contacts touch. Each part is shrunk by it, so that hull plus
-#: shell is the part again (exactly on its faces, rounded at its edges)
+#: Bullet's collision margin of convex hulls and triangle meshes (PyBullet's default, 1 mm; measured: a hull box
+#: rests 0.98 mm above a box, 1.98 mm above a triangle-mesh floor): a shell around the shape that contacts touch.
+#: Each convex part is shrunk by half of it and a triangle-mesh support is inset by all of it (a box support has
+#: its margin inside, Bullet's own way), so objects rest 0.5 mm from what they touch: taking back the whole margin
+#: lets resting contacts sink the render meshes up to 0.7 mm into each other (measured over 7 heaps of 14-18
+#: objects), half of it leaves 0.0 mm over the same heaps
 MARGIN_M = 0.001
+SHRINK_M = MARGIN_M / 2
+INSET_M = MARGIN_M
 
 
 @dataclass(frozen=True, eq=False)
@@ -187,7 +192,7 @@ def _world(pb, time_step_s: float, solver_iterations: int) -> int:
     return client
 
 
-def inset(mesh: Mesh, margin_m: float = MARGIN_M) -> np.ndarray:
+def inset(mesh: Mesh, margin_m: float = INSET_M) -> np.ndarray:
     """``mesh``'s vertices moved so that each of its faces lies ``margin_m`` behind itself (against its normal), (N, 3).
 
     Bullet's triangle meshes have the margin too; each vertex moves by the
@@ -225,7 +230,7 @@ def _add_support(pb, client: int, support: Support) -> None:
     pb.changeDynamics(uid, -1, lateralFriction=LATERAL_FRICTION, restitution=0.0, physicsClientId=client)
 
 
-def shrunk(part: np.ndarray, margin_m: float = MARGIN_M) -> np.ndarray:
+def shrunk(part: np.ndarray, margin_m: float = SHRINK_M) -> np.ndarray:
     """The vertices of the convex hull of ``part`` with every face moved ``margin_m`` inwards (K, 3).
 
     A part thinner than twice the margin is kept as it is (it has no inner hull).

@@ -42,8 +42,13 @@ def test_a_heap_of_10_to_20(dropped):
     assert arr.report["settled"] and not arr.report["fallen"]
     assert {o.file.name for o in arr.objects} >= {"torus.ply", "ell.ply"}  # the non-convex ones are in the heap
     assert [o.name for o in arr.objects] == [f"parts/{k}" for k in range(len(arr.objects))]
+    bottoms = np.array([world_mesh(o).bounds[0][1] for o in arr.objects])
     # a heap, not a layer: some object's lowest point is 1 cm above the floor, so it lies on others
-    assert max(world_mesh(o).bounds[0][1] for o in arr.objects) > 0.5 + 0.01
+    assert bottoms.max() > 0.5 + 0.01
+    # and nothing hovers: the objects on the floor (lowest point within 5 mm) touch it within 1 mm (Bullet's contact
+    # margin, half taken back: they rest 0.5 mm above it)
+    on_floor = bottoms[bottoms < 0.505]
+    assert len(on_floor) >= 5 and np.all(np.abs(on_floor - 0.5) <= 1e-3), on_floor - 0.5
 
 
 def test_no_render_mesh_inside_another_or_the_bin(dropped):

@@ -36,10 +36,6 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 RESULTS = ROOT / "bench" / "results"
 
-#: the tests' coarse CoACD settings (tests/placement/conftest.py): a torus in ~2 s
-COARSE = {"threshold": 0.1, "resolution": 1000, "mcts_iterations": 60, "mcts_nodes": 10, "mcts_max_depth": 2}
-
-
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--frames", type=int, default=10)
@@ -49,7 +45,7 @@ def main() -> None:
 
     from render.placement.place import load_placement, place
     from render.scene.description import Scene
-    from tests.placement.shapes import write_shapes
+    from tests.placement.shapes import COARSE, write_shapes
 
     work = Path(tempfile.mkdtemp(prefix="bench-placement-"))
     write_shapes(work / "assets")

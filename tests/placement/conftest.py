@@ -2,15 +2,11 @@
 
 from __future__ import annotations
 
-import numpy as np
 import pytest
 import trimesh
 
 from render.scene.description import Scene
 from tests.placement.shapes import bin_walls, write_shapes
-
-#: CoACD settings coarse enough for a test (a torus decomposes in ~2 s, not ~8 s)
-COARSE = {"threshold": 0.1, "resolution": 1000, "mcts_iterations": 60, "mcts_nodes": 10, "mcts_max_depth": 2}
 
 
 @pytest.fixture(scope="session")
@@ -39,24 +35,3 @@ def bin_scene(asset_dir):
 def table_scene():
     """A table top: a 1.2 m x 0.9 m box, its top face at y = 0.75 m."""
     return Scene.model_validate({"objects": [{"name": "table", "shape": "box", "size": [1.2, 0.05, 0.9], "position": [0.0, 0.725, 0.0]}]})
-
-
-def world_mesh(placed) -> trimesh.Trimesh:
-    """A placed object's render mesh in the world, read from its file by trimesh (not by the placement code)."""
-    m = trimesh.load(placed.file, force="mesh", process=False)
-    m.apply_transform(placed.to_world())
-    return m
-
-
-def penetration_m(a: trimesh.Trimesh, b: trimesh.Trimesh, samples: int = 1500, seed: int = 0) -> float:
-    """How deep ``a``'s surface reaches inside the closed mesh ``b``, metres (0 when it does not).
-
-    trimesh's signed distance (positive inside ``b``) at ``a``'s vertices and
-    ``samples`` random points of its surface; only points near ``b``'s bounds are queried.
-    """
-    pts = np.vstack([a.vertices, trimesh.sample.sample_surface(a, samples, seed=seed)[0]])
-    lo, hi = b.bounds
-    near = np.all((pts > lo - 1e-3) & (pts < hi + 1e-3), axis=1)
-    if not near.any():
-        return 0.0
-    return max(0.0, float(trimesh.proximity.signed_distance(b, pts[near]).max()))

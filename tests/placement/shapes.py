@@ -1,4 +1,4 @@
-"""Test meshes written as files: trimesh primitives and two non-convex solids (a torus, an L-shaped prism)."""
+"""Test meshes written as files (trimesh primitives and two non-convex solids, a torus and an L-shaped prism), a bin, and the checks on placed meshes."""
 
 from __future__ import annotations
 
@@ -6,6 +6,9 @@ from pathlib import Path
 
 import numpy as np
 import trimesh
+
+#: CoACD settings coarse enough for a test (a torus decomposes in ~2 s, not ~8 s)
+COARSE = {"threshold": 0.1, "resolution": 1000, "mcts_iterations": 60, "mcts_nodes": 10, "mcts_max_depth": 2}
 
 
 def l_prism(arm_m: float = 0.1, width_m: float = 0.03, depth_m: float = 0.03) -> trimesh.Trimesh:
@@ -62,3 +65,24 @@ def bin_walls(inner_m: float = 0.24, wall_m: float = 0.03, height_m: float = 0.1
         box([inner_m, height_m, t], [0, y + height_m / 2, -half - t / 2]),
         box([inner_m, height_m, t], [0, y + height_m / 2, half + t / 2]),
     ]
+
+
+def world_mesh(placed) -> trimesh.Trimesh:
+    """A placed object's render mesh in the world, read from its file by trimesh (not by the placement code)."""
+    m = trimesh.load(placed.file, force="mesh", process=False)
+    m.apply_transform(placed.to_world())
+    return m
+
+
+def penetration_m(a: trimesh.Trimesh, b: trimesh.Trimesh, samples: int = 1500, seed: int = 0) -> float:
+    """How deep ``a``'s surface reaches inside the closed mesh ``b``, metres (0 when it does not).
+
+    trimesh's signed distance (positive inside ``b``) at ``a``'s vertices and
+    ``samples`` random points of its surface; only points near ``b``'s bounds are queried.
+    """
+    pts = np.vstack([a.vertices, trimesh.sample.sample_surface(a, samples, seed=seed)[0]])
+    lo, hi = b.bounds
+    near = np.all((pts > lo - 1e-3) & (pts < hi + 1e-3), axis=1)
+    if not near.any():
+        return 0.0
+    return max(0.0, float(trimesh.proximity.signed_distance(b, pts[near]).max()))

@@ -12,7 +12,7 @@ import pytest
 from render.errors import ConfigError
 from render.placement.config import Placement, PlacementError
 from render.placement.place import load_placement, place
-from tests.placement.conftest import COARSE
+from tests.placement.shapes import COARSE
 
 GOOD = {"method": "physics", "support": "table", "region": {"min": [-0.2, 0.8, -0.2], "max": [0.2, 1.2, 0.2]},
         "decomposition": COARSE, "groups": [{"name": "g", "assets": ["assets/box.ply", "assets/sphere.ply"], "count": [2, 3]}]}
@@ -125,11 +125,11 @@ def test_objects_still_moving_at_the_time_limit(table_scene, asset_dir, cache_di
 
 
 def test_objects_that_fall_off_are_named(asset_dir, cache_dir):
-    """A ball dropped onto the edge of a narrow plank falls off: refused, or left out of the frame."""
+    """A ball dropped onto a narrow plank tilted 15 degrees rolls off its end: refused, or left out of the frame."""
     from render.scene.description import Scene
 
     plank = Scene.model_validate({"objects": [{"name": "plank", "shape": "box", "size": [1.0, 0.02, 0.03], "position": [0, 0.5, 0],
-                                               "rotation_deg": [0, 0, 3]}]})
+                                               "rotation_deg": [0, 0, 15]}]})
     table = {"method": "physics", "support": "plank", "region": {"min": [-0.1, 0.6, -0.05], "max": [0.1, 0.8, 0.05]},
              "settle_s": 3.0, "groups": [{"name": "ball", "assets": ["assets/sphere.ply"], "count": [1, 1]}]}
     path = asset_dir / "config.toml"

@@ -8,8 +8,7 @@ import trimesh
 from render.placement import decompose
 from render.placement.config import Decomposition
 from render.placement.meshes import Mesh
-from tests.placement.conftest import COARSE
-from tests.placement.shapes import l_prism
+from tests.placement.shapes import COARSE, l_prism
 
 PARAMS = Decomposition(**COARSE)
 

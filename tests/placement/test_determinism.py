@@ -14,7 +14,7 @@ import hashlib, json, sys
 from pathlib import Path
 from render.placement.place import load_placement, place
 from render.scene.description import Scene
-from tests.placement.conftest import COARSE
+from tests.placement.shapes import COARSE
 folder, cache, order = Path(sys.argv[1]), sys.argv[2], [int(f) for f in sys.argv[3].split(",")]
 scene = Scene.model_validate({"objects": [{"name": "table", "shape": "box", "size": [1.2, 0.05, 0.9], "position": [0.0, 0.725, 0.0]}]})
 group = {"name": "g", "assets": ["assets/box.ply", "assets/cylinder.ply", "assets/ell.ply"], "count": [4, 6]}

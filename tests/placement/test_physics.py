@@ -15,7 +15,7 @@ import pytest
 
 from render.placement.physics import simulate
 from render.placement.place import load_placement, place
-from tests.placement.conftest import COARSE, penetration_m, world_mesh
+from tests.placement.shapes import COARSE, penetration_m, world_mesh
 
 #: the acceptance limit (issue 23): no render mesh 1 mm inside another or inside the support
 TOL_M = 1e-3

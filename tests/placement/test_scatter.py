@@ -11,7 +11,7 @@ import trimesh
 from render.placement.config import PlacementError
 from render.placement.place import load_placement, place
 from render.placement.scatter import GAP_M
-from tests.placement.conftest import world_mesh
+from tests.placement.shapes import world_mesh
 
 TOP_Y = 0.75  # the table fixture's top face
 

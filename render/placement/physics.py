@@ -44,10 +44,6 @@ RECTANGLE_THICKNESS_M = 0.1
 #: lets resting contacts sink the render meshes up to 0.7 mm into each other (measured over 7 heaps of 14-18
 #: objects), half of it leaves 0.0 mm over the same heaps
 MARGIN_M = 0.001
-#: PyBullet's settings changed for speed: contacts kept while the shapes are within 2 mm (PyBullet's 2 cm keeps
-#: many more points per pair, for nothing once objects rest within the 1 mm margin) and Bullet's own pyramid
-#: friction instead of PyBullet's cone (bench/placement.py measures them against PyBullet's defaults, side by side)
-ENGINE_PARAMETERS = {"contactBreakingThreshold": 0.002, "enableConeFriction": 0}
 SHRINK_M = MARGIN_M / 2
 INSET_M = MARGIN_M
 
@@ -191,7 +187,7 @@ def _world(pb, time_step_s: float, solver_iterations: int) -> int:
     with _quiet():
         client = pb.connect(pb.DIRECT)
     pb.setPhysicsEngineParameter(fixedTimeStep=time_step_s, numSolverIterations=solver_iterations, numSubSteps=0,
-                                 deterministicOverlappingPairs=1, physicsClientId=client, **ENGINE_PARAMETERS)
+                                 deterministicOverlappingPairs=1, physicsClientId=client)
     pb.setGravity(0.0, -GRAVITY_MPS2, 0.0, physicsClientId=client)
     return client
 

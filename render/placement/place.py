@@ -27,15 +27,19 @@ from ..validation import validation_lines
 from .config import Placement, PlacementError
 from .decompose import convex_parts
 from .meshes import Mesh, ray_down, read_mesh, support_mesh
-from .physics import RECTANGLE_THICKNESS_M, Body, Support, simulate
+from .physics import MARGIN_M, RECTANGLE_THICKNESS_M, Body, Support, simulate
 from .rotations import random_rotation
 
+#: the gap every start pose keeps from the region's bottom and from the other objects: two contact margins, as a
+#: body that starts inside Bullet's margin of the support can stay sunk in it (a box 2.5 mm deep, rocking,
+#: measured; started 2 mm higher it rests 0.49 mm above the top)
+START_CLEARANCE_M = 2 * MARGIN_M
 #: the densest random packing start poses may ask of the region: random sequential addition of
 #: spheres jams at 38 % of the volume (Cooper 1988, Phys. Rev. A 38, 522), so 30 % keeps tries few
 START_PACKING = 0.30
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Placed:
     """One placed object.
 
@@ -137,7 +141,6 @@ class PlacementPlan:
     assets: list
     support: Optional[Support]
     support_name: Optional[str] = None
-    _bodies: dict = field(default_factory=dict)
 
     def where(self, key: str) -> str:
         return f"{self.file}: {self.prefix}.{key}"
@@ -191,10 +194,10 @@ def _check_region(plan: PlacementPlan) -> None:
         raise ConfigError(f"{plan.where('region')}: does not lie above support {name!r}: the vertical through its centre "
                           f"(x = {centre[0]:g}, z = {centre[2]:g}) misses it")
     surface = hit[0]
-    if plan.spec.method == "physics" and surface > lo[1]:
+    if plan.spec.method == "physics" and surface > lo[1] + 1e-9:  # 1 nm: the rounding of the support's transform
         raise ConfigError(f"{plan.where('region')}: does not lie above support {name!r}: its bottom (y = {lo[1]:g} m) is below "
                           f"the support's top surface there (y = {surface:g} m)")
-    if plan.spec.method == "scatter" and not lo[1] <= surface <= hi[1]:
+    if plan.spec.method == "scatter" and not lo[1] - 1e-9 <= surface <= hi[1] + 1e-9:
         raise ConfigError(f"{plan.where('region')}: the support {name!r} is at y = {surface:g} m below the region's centre, "
                           f"outside its height range [{lo[1]:g}, {hi[1]:g}] m where objects may stand")
 
@@ -319,18 +322,19 @@ def _start_poses(plan: PlacementPlan, bodies: list[Body], rng: np.random.Generat
     Each object gets a random rotation and a random point of the region's
     footprint, and the lowest height there at which its sphere is clear of
     those placed before it (a column filled from the bottom, so a tall
-    region takes many objects); a height above the region's top is tried again.
+    region takes many objects), all of them ``START_CLEARANCE_M`` apart and
+    above the region's bottom; a height above the region's top is tried again.
     """
     lo, hi = np.asarray(plan.spec.region.min), np.asarray(plan.spec.region.max)
     centres, radii, poses = [], [], []
     for k, body in enumerate(bodies):
-        r = body.radius()
+        r = body.radius() + START_CLEARANCE_M / 2  # spheres this much larger keep the clearance between any two
         if not np.all(hi - lo > 2 * r):
             raise PlacementError(f"{plan.where('region')}: object {k} ({2 * r:.3g} m across) does not fit the start region")
         for _ in range(plan.spec.max_tries):
             rot = random_rotation(rng)
             x, z = rng.uniform(lo[[0, 2]] + r, hi[[0, 2]] - r)
-            y = _lowest_free_y(x, z, r, lo[1] + r, centres, radii)
+            y = _lowest_free_y(x, z, r, lo[1] + r + START_CLEARANCE_M / 2, centres, radii)
             if y <= hi[1] - r:
                 break
         else:
@@ -345,12 +349,13 @@ def _start_poses(plan: PlacementPlan, bodies: list[Body], rng: np.random.Generat
     return poses
 
 
-def _body(plan: PlacementPlan, group: int, asset: int, scale: float) -> Body:
-    key = (group, asset, scale)
-    if key not in plan._bodies:
-        a = plan.assets[group][asset]
-        plan._bodies[key] = Body(tuple(p * scale for p in a.parts))
-    return plan._bodies[key]
+def _bodies(plan: PlacementPlan, drawn: list) -> list[Body]:
+    """The rigid body of each drawn object; copies of one asset at one scale share theirs (and so their collision shape)."""
+    made: dict = {}
+    for g, a, s, _ in drawn:
+        if (g, a, s) not in made:
+            made[(g, a, s)] = Body(tuple(p * s for p in plan.assets[g][a].parts))
+    return [made[(g, a, s)] for g, a, s, _ in drawn]
 
 
 def place(plan: PlacementPlan, seed: int, frame: int, record_period_s: Optional[float] = None) -> Arrangement:
@@ -382,7 +387,7 @@ def place(plan: PlacementPlan, seed: int, frame: int, record_period_s: Optional[
         poses = scatter(plan, drawn, rng)
         report, bodies, trajectory = {"method": "scatter"}, [], []
     else:
-        bodies = [_body(plan, g, a, s) for g, a, s, _ in drawn]
+        bodies = _bodies(plan, drawn)  # made per frame: scales drawn from a range never repeat, so a cache would only grow
         start = _start_poses(plan, bodies, rng)
         sim = simulate(bodies, start, plan.support, spec.settle_s, time_step_s=spec.time_step_s, solver_iterations=spec.solver_iterations,
                        rest_speed_mps=spec.rest_speed_mps, rest_angular_speed_dps=spec.rest_angular_speed_dps, rest_window_s=spec.rest_window_s,

@@ -102,3 +102,14 @@ def test_the_fall_recorded(table_scene, asset_dir, cache_dir):
     assert np.allclose(fall, 9.81 * t**2 / 2, rtol=0, atol=9.81 * t / 240 + 1e-12)
     assert times[-1] <= arr.report["time_s"] < times[-1] + 1 / 24  # recorded up to the end
     assert y[-1] == pytest.approx(0.75 + 0.025, abs=1e-3)  # resting on the top: its radius above it, within the contact's 1 mm
+
+
+def test_a_box_from_the_table_top_rests_on_it(table_scene, asset_dir, cache_dir):
+    """A region starting at the table top itself, 40 drops of one box: each ends on the top within Bullet's 1 mm margin, neither sunk nor hovering."""
+    table = {"method": "physics", "support": "table", "region": {"min": [-0.2, 0.75, -0.2], "max": [0.2, 1.0, 0.2]},
+             "groups": [{"name": "box", "assets": ["assets/box.ply"], "count": [1, 1]}]}
+    plan = load_placement(table, asset_dir / "config.toml", table_scene, cache_dir=cache_dir)
+    for frame in range(40):
+        arr = place(plan, 0, frame)
+        bottom = world_mesh(arr.objects[0]).bounds[0][1] - 0.75
+        assert arr.report["settled"] and 0.0 <= bottom <= 1e-3, (frame, bottom)

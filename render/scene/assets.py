@@ -31,6 +31,8 @@ from typing import Optional
 
 import numpy as np
 
+from .textures import texture_problem
+
 _cache: dict = {}
 
 _PLY_TYPES = {"char": "i1", "int8": "i1", "uchar": "u1", "uint8": "u1", "short": "i2", "int16": "i2", "ushort": "u2",
@@ -353,42 +355,75 @@ def scene_problems(scene, overrides: Optional[dict] = None, config: Optional[str
     lines = []
     for i, obj in enumerate(scene.objects):
         if getattr(obj, "shape", None) == "asset":
-            lines += _asset_lines(obj, *origin(obj, i, "file"), origin(obj, i, "units"))
+            lines += _asset_lines(obj, *origin(obj, i, "file"), origin(obj, i, "units"), origin(obj, i, "node"))
         elif getattr(obj, "file", None):
             where, prefix = origin(obj, i, "file")
-            items.append((where, f"{prefix}.file", obj.file))
+            items.append((where, f"{prefix}.file", obj.file, None))
         material = getattr(obj, "material", None)
         if material is not None and not isinstance(material, str):
-            tex = getattr(material, "color", None)
-            if getattr(tex, "type", None) == "image":
-                where, prefix = origin(obj, i, "material")
-                items.append((where, f"{prefix}.material.color.file", tex.file))
+            where, prefix = origin(obj, i, "material")
+            items += _material_images(material, where, f"{prefix}.material")
     for name, material in scene.materials.items():
-        tex = getattr(material, "color", None)
-        if getattr(tex, "type", None) == "image":
-            items.append((path, f"materials.{name}.color.file", tex.file))
+        items += _material_images(material, path, f"materials.{name}")
     for i, light in enumerate(scene.lights):
         if getattr(light, "file", None):
-            items.append((path, f"lights[{i}].file", light.file))
-    for where, key, file in items:
+            items.append((path, f"lights[{i}].file", light.file, None))
+    for where, key, file, role in items:
         problem = asset_problem(file)
+        if problem is None and role is not None:
+            problem = texture_problem(file, *role)
         if problem:
             lines.append(f"{where}: {key}: {problem} '{file}'")
     return lines
 
 
-def _asset_lines(obj, where, prefix: str, units_origin: tuple) -> list[str]:
+def _asset_lines(obj, where, prefix: str, units_origin: tuple, node_origin: tuple) -> list[str]:
     """The one line of an asset file that does not read (:func:`render.scene.asset_import.read_asset`).
 
     ``<file>: objects[i].file: '<asset>': <problem>``; a problem with the
-    units (a glTF file is metres) names ``objects[i].units`` instead.
+    units (a glTF file is metres) names ``objects[i].units`` instead, a
+    ``node`` the file does not have ``objects[i].node``.
     """
+    from .asset_data import AssetError
     from .asset_import import asset_problem as read_problem
+    from .asset_nodes import object_asset
 
     problem = read_problem(obj.file, obj.units)
+    if problem is None and obj.node is not None:
+        try:
+            object_asset(obj.file, obj.units, obj.node)
+        except AssetError as e:
+            node_where, node_prefix = node_origin
+            return [f"{node_where}: {node_prefix}.node: '{obj.file}': {e}"]
     if problem is None:
         return []
     if problem.startswith("units: "):
         where, prefix = units_origin
         return [f"{where}: {prefix}.units: '{obj.file}': {problem[len('units: '):]}"]
     return [f"{where}: {prefix}.file: '{obj.file}': {problem}"]
+
+
+def _material_images(material, where, prefix: str) -> list[tuple]:
+    """``(where, key, file, role)`` of a material's images.
+
+    ``role`` is ``(role, encoding, channel)`` of :func:`render.scene.textures.read_texture`
+    for the images the scene reads itself (the principled material's, normal and bump maps);
+    None for a diffuse or plastic ``color`` image, which goes to Mitsuba's reader.
+    """
+    items = []
+    for field, tex in material.image_files():
+        role = texture_role(material, field)
+        spec = None if role is None else (role, getattr(tex, "encoding", None), getattr(tex, "channel", None))
+        items.append((where, f"{prefix}.{field}.file", tex.file, spec))
+    return items
+
+
+def texture_role(material, field: str) -> Optional[str]:
+    """The :mod:`render.scene.textures` role of a material's image ``field`` (None: Mitsuba reads it)."""
+    if field == "normal_map":
+        return "normal"
+    if field == "bump_map":
+        return "height"
+    if field == "color":
+        return None
+    return "colour" if field == "base_color" else "scalar"

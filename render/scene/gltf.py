@@ -1,8 +1,9 @@
 """Read a glTF 2.0 file (``.glb``, ``.gltf`` with external or data-URI buffers) into an :class:`~render.scene.asset_data.Asset`.
 
-The file is parsed by pygltflib (its GLB chunks, its JSON, its buffer URIs:
-``binary_blob``, ``decode_data_uri``, ``load_file_uri``); accessors are
-numpy views of those bytes. What is read, and how:
+The file is parsed by pygltflib (its GLB chunks, its JSON, its buffers:
+``binary_blob``, ``load_file_uri``; data URIs of any media type by
+:func:`data_uri`); accessors are numpy views of those bytes (strides,
+offsets and bounds checked). What is read, and how:
 
 * The default scene (``scene``, else the first of ``scenes``, else every
   node that is no node's child), its node tree composed as the glTF spec
@@ -33,9 +34,11 @@ names the place in the file (``meshes[0].primitives[1].indices: ...``).
 
 from __future__ import annotations
 
+import base64
 import binascii
 import json
 import math
+import os
 import struct
 import urllib.parse
 import warnings
@@ -109,6 +112,7 @@ class _Reader:
         self.g._path = path.parent
         self._buffers: dict[int, bytes] = {}
         self._images: dict[int, np.ndarray] = {}
+        self._pending: dict = {}  # image index -> the future decoding it
         self._lists()
         version = str(getattr(self.g.asset, "version", "") or "")
         if not version.startswith("2."):
@@ -186,10 +190,7 @@ class _Reader:
         elif not isinstance(uri, str):
             raise AssetError(f"{key}.uri: must be a string, got {uri!r}")
         elif uri.startswith("data:"):
-            try:
-                data = self.g.decode_data_uri(uri)
-            except (IndexError, binascii.Error, ValueError):
-                raise AssetError(f"{key}.uri: a data URI that is not base64 data")
+            data = data_uri(uri, f"{key}.uri")
         else:
             name = urllib.parse.unquote(uri)
             if not (self.path.parent / name).is_file():
@@ -278,22 +279,27 @@ class _Reader:
 
     # ------------------------------------------------------------ images and textures
     def image(self, i: int, key: str) -> np.ndarray:
-        """Image ``i`` decoded by Pillow: uint8 (H, W, 4) RGBA, row 0 the top row."""
-        from PIL import Image, UnidentifiedImageError
-
+        """Image ``i`` decoded by Pillow: uint8 (H, W, 3) RGB or (H, W, 4) RGBA, row 0 the top row (no alpha: opaque)."""
+        if i in self._pending:  # being decoded in a thread (decode_images)
+            self._pending.pop(i).result()
         if i in self._images:
             return self._images[i]
-        img, ikey = self.g.images[i], f"images[{i}]"
+        self._images[i] = self._decode(i, key)
+        return self._images[i]
+
+    def _decode(self, i: int, key: str) -> np.ndarray:
+        """Image ``i`` read and decoded (``key``: the texture that uses it, for messages)."""
         import io
+
+        from PIL import Image, UnidentifiedImageError
+
+        img, ikey = self.g.images[i], f"images[{i}]"
 
         if img.bufferView is not None:
             data, start, length, _ = self.view(img.bufferView, f"{ikey}.bufferView")
             raw = data[start:start + length]
         elif isinstance(img.uri, str) and img.uri.startswith("data:"):
-            try:
-                raw = self.g.decode_data_uri(img.uri)
-            except (IndexError, binascii.Error, ValueError):
-                raise AssetError(f"{ikey}.uri: a data URI that is not base64 data")
+            raw = data_uri(img.uri, f"{ikey}.uri")
         elif isinstance(img.uri, str):
             file = self.path.parent / urllib.parse.unquote(img.uri)
             if not file.is_file():
@@ -309,16 +315,45 @@ class _Reader:
                     if im.mode in ("I;16", "I;16B", "I", "F"):  # 16-bit greyscale: to 8 bits (glTF textures are 8-bit PNG/JPEG)
                         a = np.asarray(im, np.float64)
                         im = Image.fromarray(np.round(a / (65535.0 if a.max() > 255 else 255.0) * 255).astype(np.uint8))
-                    rgba = np.asarray(im.convert("RGBA"), np.uint8)
+                    rgba = np.array(im if im.mode in ("RGB", "RGBA") else im.convert("RGBA"), np.uint8)  # writable: Mitsuba takes no read-only array
         except UnidentifiedImageError:
             raise AssetError(f"{ikey}: not an image Pillow can decode (used by {key})")
         except (OSError, SyntaxError, ValueError) as e:
             raise AssetError(f"{ikey}: corrupt or truncated image ({_reason(e)}; used by {key})")
-        self._images[i] = rgba
         return rgba
 
+    def decode_images(self):
+        """Start decoding every image the materials use, in threads; returns the pool (``shutdown`` waits for it).
+
+        Pillow's decoders release the GIL, so the images decode while the
+        meshes are read. A problem with an image is left for :meth:`image`
+        to report at its first use (which names the material that uses it).
+        """
+        from concurrent.futures import ThreadPoolExecutor
+
+        used = set()
+        for m in self.g.materials:
+            infos = [getattr(m.pbrMetallicRoughness, n, None) for n in ("baseColorTexture", "metallicRoughnessTexture")]
+            infos += [m.normalTexture, m.emissiveTexture]
+            for info in infos:
+                t = getattr(info, "index", None)
+                if _is_int(t) and 0 <= t < len(self.g.textures) and _is_int(self.g.textures[t].source) \
+                        and 0 <= self.g.textures[t].source < len(self.g.images):
+                    used.add(self.g.textures[t].source)
+        pool = ThreadPoolExecutor(max_workers=os.cpu_count() or 1)  # the tangents are generated in it too
+
+        def decode(i):
+            try:
+                self._images[i] = self._decode(i, "")
+            except AssetError:
+                pass
+
+        for i in sorted(used):
+            self._pending[i] = pool.submit(decode, i)
+        return pool
+
     def texture(self, info, key: str) -> tuple[np.ndarray, dict]:
-        """A textureInfo: (RGBA uint8 image, the :class:`Texture` fields of its sampler and transform)."""
+        """A textureInfo: (RGB or RGBA uint8 image, the :class:`Texture` fields of its sampler and transform)."""
         if not isinstance(info, dict):  # pygltflib keeps extension tables as dicts; textureInfo as objects
             info = {"index": info.index, "texCoord": info.texCoord, "extensions": info.extensions or {},
                     "scale": getattr(info, "scale", None), "strength": getattr(info, "strength", None)}
@@ -383,6 +418,23 @@ def schema_types(doc, key: str = "") -> None:
             schema_types(v, f"{key}[{i}]")
     if not key and not isinstance(doc, dict):
         raise AssetError("not a glTF file (its JSON is not an object)")
+
+
+def data_uri(uri: str, key: str) -> bytes:
+    """The bytes of an RFC 2397 ``data:`` URI, base64 or (without ``;base64``) percent-encoded.
+
+    pygltflib's own decoder takes only ``application/octet-stream`` URIs;
+    images come as ``image/png`` and ``image/jpeg`` ones.
+    """
+    header, comma, payload = uri.partition(",")
+    if not comma:
+        raise AssetError(f"{key}: a data URI without a ',' before its data")
+    if not header.endswith(";base64"):
+        return urllib.parse.unquote_to_bytes(payload)
+    try:
+        return base64.b64decode(payload, validate=True)
+    except (binascii.Error, ValueError):
+        raise AssetError(f"{key}: a data URI whose data is not base64")
 
 
 def texture_transform(offset, rotation: float, scale) -> np.ndarray:
@@ -485,35 +537,35 @@ def vertex_tangents(positions: np.ndarray, normals: np.ndarray, uv: np.ndarray, 
     """Per-vertex tangents (N, 4) from the UVs, in the manner of MikkTSpace (not its exact code).
 
     Each triangle's tangent and bitangent solve ``dP = T du + B dv`` over its
-    edges, with glTF's texture coordinates turned to v-up ``(u, 1 - v)`` as
-    MikkTSpace works in OpenGL's convention, so that ``B`` points towards the
-    top of the image; they are summed at the triangle's vertices weighted by
-    the triangle's corner angle (as MikkTSpace weights), made orthogonal to
-    the vertex normal (Gram-Schmidt) and unit; ``w = sign(dot(cross(N, T), B))``
-    (+1 where it is 0). Unlike MikkTSpace, vertices are not split where the
-    tangent frame is discontinuous (a UV seam within one vertex). A vertex
-    with no usable UV gradient gets any unit tangent orthogonal to its normal.
+    edges (Lengyel's method), with glTF's texture coordinates turned to v-up
+    ``(u, 1 - v)`` as MikkTSpace works in OpenGL's convention, so that ``B``
+    points towards the top of the image; their directions are summed at the
+    triangle's vertices weighted by the triangle's area (MikkTSpace weights
+    by corner angle), made orthogonal to the vertex normal (Gram-Schmidt)
+    and unit; ``w = sign(dot(cross(N, T), B))`` (+1 where it is 0). Unlike
+    MikkTSpace, vertices are not split where the tangent frame is
+    discontinuous (a UV seam within one vertex). A vertex with no usable UV
+    gradient gets any unit tangent orthogonal to its normal.
     """
-    p = positions[faces]  # (M, 3, 3)
-    t = np.stack([uv[:, 0], 1.0 - uv[:, 1]], axis=1)[faces]  # (M, 3, 2), v up
-    tan = np.zeros_like(positions)
-    bit = np.zeros_like(positions)
-    for c in range(3):
-        a, b = (c + 1) % 3, (c + 2) % 3
-        e1, e2 = p[:, a] - p[:, c], p[:, b] - p[:, c]
-        d1, d2 = t[:, a] - t[:, c], t[:, b] - t[:, c]
-        det = d1[:, 0] * d2[:, 1] - d2[:, 0] * d1[:, 1]
-        ok = np.abs(det) > 1e-20
-        inv = np.where(ok, 1.0 / np.where(ok, det, 1.0), 0.0)
-        T = (e1 * d2[:, 1:2] - e2 * d1[:, 1:2]) * inv[:, None]
-        B = (e2 * d1[:, 0:1] - e1 * d2[:, 0:1]) * inv[:, None]
-        n1, n2 = np.linalg.norm(e1, axis=1), np.linalg.norm(e2, axis=1)
-        cos = np.einsum("ij,ij->i", e1, e2) / np.maximum(n1 * n2, 1e-300)
-        angle = np.arccos(np.clip(cos, -1.0, 1.0))
-        Tn = T / np.maximum(np.linalg.norm(T, axis=1, keepdims=True), 1e-300)
-        Bn = B / np.maximum(np.linalg.norm(B, axis=1, keepdims=True), 1e-300)
-        np.add.at(tan, faces[:, c], Tn * angle[:, None])
-        np.add.at(bit, faces[:, c], Bn * angle[:, None])
+    f0, f1, f2 = faces[:, 0], faces[:, 1], faces[:, 2]
+    e1, e2 = positions[f1] - positions[f0], positions[f2] - positions[f0]
+    d1u, d2u = uv[f1, 0] - uv[f0, 0], uv[f2, 0] - uv[f0, 0]
+    d1v, d2v = uv[f0, 1] - uv[f1, 1], uv[f0, 1] - uv[f2, 1]  # v up: (1 - v) differences
+    det = d1u * d2v - d2u * d1v
+    ok = np.abs(det) > 1e-20
+    inv = np.where(ok, 1.0 / np.where(ok, det, 1.0), 0.0)
+    T = (e1 * d2v[:, None] - e2 * d1v[:, None]) * inv[:, None]
+    B = (e2 * d1u[:, None] - e1 * d2u[:, None]) * inv[:, None]
+    cross = np.cross(e1, e2)
+    area = np.sqrt(np.einsum("ij,ij->i", cross, cross))  # twice the area: the scale does not matter
+    T *= (area / np.maximum(np.sqrt(np.einsum("ij,ij->i", T, T)), 1e-300))[:, None]
+    B *= (area / np.maximum(np.sqrt(np.einsum("ij,ij->i", B, B)), 1e-300))[:, None]
+    tan = np.empty_like(positions)
+    bit = np.empty_like(positions)
+    n = len(positions)
+    for axis in range(3):  # bincount: a scatter-add many times faster than np.add.at
+        tan[:, axis] = np.bincount(f0, T[:, axis], n) + np.bincount(f1, T[:, axis], n) + np.bincount(f2, T[:, axis], n)
+        bit[:, axis] = np.bincount(f0, B[:, axis], n) + np.bincount(f1, B[:, axis], n) + np.bincount(f2, B[:, axis], n)
     tan -= normals * np.einsum("ij,ij->i", tan, normals)[:, None]
     length = np.linalg.norm(tan, axis=1)
     bad = length < 1e-12
@@ -527,8 +579,11 @@ def vertex_tangents(positions: np.ndarray, normals: np.ndarray, uv: np.ndarray, 
     return np.concatenate([tan, w[:, None]], axis=1)
 
 
-def _primitive(r: _Reader, prim, key: str, world: np.ndarray, needs_tangents) -> Optional[dict]:
-    """A triangle primitive's arrays in the asset frame (``None`` for points and lines)."""
+def _primitive(r: _Reader, prim, key: str, world: np.ndarray, needs_tangents, defer) -> Optional[dict]:
+    """A triangle primitive's arrays in the asset frame (``None`` for points and lines).
+
+    ``defer(f, *args)`` runs the tangent generation (a future, or its result).
+    """
     mode = 4 if prim.mode is None else prim.mode
     if mode not in range(7):
         raise AssetError(f"{key}.mode: {mode!r} is not a glTF primitive mode")
@@ -538,8 +593,9 @@ def _primitive(r: _Reader, prim, key: str, world: np.ndarray, needs_tangents) ->
     if attrs is None or getattr(attrs, "POSITION", None) is None:
         raise AssetError(f"{key}.attributes.POSITION: missing")
     pos = r.accessor(attrs.POSITION, f"{key}.attributes.POSITION")
-    if pos.shape[1] != 3 or pos.dtype.kind != "f":
-        raise AssetError(f"{key}.attributes.POSITION: must be VEC3 floats")
+    if pos.shape[1] != 3:
+        raise AssetError(f"{key}.attributes.POSITION: must be VEC3")
+    pos = pos.astype(np.float64, copy=False)  # integer positions: KHR_mesh_quantization
     if not np.isfinite(pos).all():
         bad = int(np.argmax(~np.isfinite(pos).all(axis=1)))
         raise AssetError(f"{key}.attributes.POSITION: vertex {bad} is not finite ({pos[bad].tolist()})")
@@ -562,7 +618,7 @@ def _primitive(r: _Reader, prim, key: str, world: np.ndarray, needs_tangents) ->
         a = r.accessor(value, f"{key}.attributes.{name}")
         if a.shape[1] not in widths or len(a) != n:
             raise AssetError(f"{key}.attributes.{name}: must be {what} with one per vertex ({n})")
-        a = a.astype(np.float64)
+        a = a.astype(np.float64, copy=False)
         if not np.isfinite(a).all():
             raise AssetError(f"{key}.attributes.{name}: values that are not finite")
         return a
@@ -576,12 +632,13 @@ def _primitive(r: _Reader, prim, key: str, world: np.ndarray, needs_tangents) ->
     det = float(np.linalg.det(linear))
     if det == 0.0 or not math.isfinite(det):
         raise AssetError(f"{key}: its node's matrix is singular (a zero scale): the mesh has no extent")
-    positions = pos @ linear.T + shift
+    identity = np.array_equal(world, np.eye(4))  # a file's usual single root node: nothing to transform
+    positions = pos if identity else pos @ linear.T + shift
     if det < 0:  # a mirror: keep the triangles counter-clockwise from the front
         faces = faces[:, [0, 2, 1]]
-    if normals is not None:
+    if normals is not None and not identity:
         normals = normals @ np.linalg.inv(linear)  # inverse transpose, for row vectors
-        normals /= np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-300)
+        normals /= np.maximum(np.sqrt(np.einsum("ij,ij->i", normals, normals))[:, None], 1e-300)
     uv_set = needs_tangents(prim.material)
     if tangents is not None:
         t = tangents[:, :3] @ linear.T
@@ -598,7 +655,7 @@ def _primitive(r: _Reader, prim, key: str, world: np.ndarray, needs_tangents) ->
             e /= np.maximum(np.linalg.norm(e, axis=1, keepdims=True), 1e-300)
             normals = np.repeat(e, 3, axis=0)
             uv = uv0 if uv_set == 0 else uv1
-        tangents = vertex_tangents(positions, normals, uv, faces)
+        tangents = defer(vertex_tangents, positions, normals, uv, faces)
     return {"positions": positions, "faces": faces, "normals": normals, "uv0": uv0, "uv1": uv1,
             "tangents": tangents, "colors": None if colors is None else colors[:, :3]}
 
@@ -662,7 +719,7 @@ class _Materials:
         if pbr is not None and pbr.baseColorTexture is not None:
             rgba, fields = r.texture(pbr.baseColorTexture, f"{pkey}.baseColorTexture")
             out.base_color = _scaled(rgba[:, :, :3], base[:3], "srgb", fields)
-            alpha_tex = (rgba[:, :, 3:4], fields)
+            alpha_tex = (rgba[:, :, 3:4] if rgba.shape[2] == 4 else np.full(rgba.shape[:2] + (1,), 255, np.uint8), fields)
         else:
             out.base_color = tuple(float(c) for c in base[:3])
         if pbr is not None and pbr.metallicRoughnessTexture is not None:
@@ -776,11 +833,20 @@ def read_gltf(path: str | Path, units: str = "m") -> Asset:
     if units != "m":
         raise AssetError(f"units: a glTF file is in metres by its specification (units = \"m\"), not {units!r}")
     r = _Reader(path)
+    pool = r.decode_images()
+    try:
+        return _read(r, path, pool)
+    finally:
+        pool.shutdown()
+
+
+def _read(r: _Reader, path: Path, pool) -> Asset:
     materials = _Materials(r)
     names = node_names(r)
     parts, used = [], {}
     skipped = 0
-    for i, world in scene_nodes(r):
+    nodes = scene_nodes(r)
+    for i, world in nodes:
         node = r.g.nodes[i]
         if node.mesh is None:
             continue
@@ -793,29 +859,86 @@ def read_gltf(path: str | Path, units: str = "m") -> Asset:
             mat = prim.material
             if mat is not None:
                 r.index(mat, "materials", f"{pkey}.material")
-            arrays = _primitive(r, prim, pkey, world, materials.normal_uv)
+            arrays = _primitive(r, prim, pkey, world, materials.normal_uv, pool.submit)  # tangents made in a thread
             if arrays is None:
                 skipped += 1
                 continue
             if mat not in used:
                 used[mat] = len(used)
-                materials.get(mat)
             parts.append(MeshPart(name=names[i] if len(prims) == 1 else f"{names[i]}.{k}", node=names[i],
                                   node_to_asset=world, material=used[mat], **arrays))
     if not parts:
         raise AssetError("no triangles: the default scene has no triangle primitives"
                          + (f" ({skipped} points or lines primitives skipped)" if skipped else ""))
-    asset = Asset(file=path, sha256="", units="m", parts=parts, materials=[materials.get(m) for m in used])
+    for part in parts:
+        if part.tangents is not None and not isinstance(part.tangents, np.ndarray):  # generated in a thread
+            part.tangents = part.tangents.result()
+    asset = Asset(file=path, sha256="", units="m", parts=parts, materials=[materials.get(m) for m in used])  # images decoded meanwhile
     _check_extent(asset)
+    asset.lights = punctual_lights(r, nodes)
     return asset
 
 
 def _check_extent(asset: Asset) -> None:
     """Refuse an asset whose triangles all have zero area (every vertex on one point or one line)."""
     for part in asset.parts:
-        p = part.positions[part.faces]
-        if np.linalg.norm(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), axis=1).max(initial=0.0) > 0:
-            return
+        for faces in (part.faces[:4096], part.faces):  # a few triangles first: nearly always enough
+            p = part.positions[faces]
+            if np.abs(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])).max(initial=0.0) > 0:
+                return
     lo, hi = asset.bounds()
     raise AssetError(f"zero extent: every triangle has zero area (bounds {lo.tolist()} .. {hi.tolist()} m)")
 
+
+
+#: luminous efficacy (lm/W) of 555 nm light, the photometric -> radiometric factor for KHR_lights_punctual
+LUMENS_PER_WATT = 683.0
+
+
+def punctual_lights(r: _Reader, nodes) -> list[dict]:
+    """KHR_lights_punctual lights of the default scene's nodes as scene-format light tables (asset frame).
+
+    A light sits at its node's origin and shines along the node's -z axis.
+    glTF gives point and spot intensity in candela (lm/sr) and directional
+    illuminance in lux (lm/m^2); they become W/sr and W/m^2 by dividing by
+    683 lm/W (the luminous efficacy at 555 nm, as Blender's glTF importer
+    does), times the light's linear ``color``. A spot's ``outerConeAngle``
+    is the ``cutoff_deg``, its ``innerConeAngle`` the ``beam_width_deg``
+    (Mitsuba's spot falls off linearly in angle between them, glTF's
+    smoothly: an approximation); ``range`` is ignored (no light reaches
+    only so far in a physically based renderer).
+    """
+    table = (_ext(r.g).get("KHR_lights_punctual") or {}).get("lights") or []
+    out = []
+    for i, world in nodes:
+        ref = _ext(r.g.nodes[i]).get("KHR_lights_punctual")
+        if not ref:
+            continue
+        key = f"nodes[{i}].extensions.KHR_lights_punctual.light"
+        k = ref.get("light")
+        if not _is_int(k) or not 0 <= k < len(table) or not isinstance(table[k], dict):
+            raise AssetError(f"{key}: must be an index into extensions.KHR_lights_punctual.lights ({len(table)} lights), got {k!r}")
+        light, lkey = table[k], f"extensions.KHR_lights_punctual.lights[{k}]"
+        color = r.numbers(light.get("color"), 3, f"{lkey}.color", [1.0, 1.0, 1.0])
+        power = (color * r.number(light.get("intensity"), f"{lkey}.intensity", 1.0, 0.0) / LUMENS_PER_WATT).tolist()
+        position = world[:3, 3].tolist()
+        direction = -world[:3, 2]
+        if not np.linalg.norm(direction) > 0:
+            raise AssetError(f"nodes[{i}]: a light node whose matrix has no -z axis (a zero scale)")
+        direction = (direction / np.linalg.norm(direction)).tolist()
+        kind = light.get("type")
+        if kind == "point":
+            out.append({"type": "point", "position": position, "intensity": power})
+        elif kind == "directional":
+            out.append({"type": "directional", "direction": direction, "irradiance": power})
+        elif kind == "spot":
+            spot = light.get("spot") or {}
+            outer = r.number(spot.get("outerConeAngle"), f"{lkey}.spot.outerConeAngle", math.pi / 4, 0.0, math.pi / 2)
+            inner = r.number(spot.get("innerConeAngle"), f"{lkey}.spot.innerConeAngle", 0.0, 0.0, outer)
+            if outer == 0.0:
+                raise AssetError(f"{lkey}.spot.outerConeAngle: a spot with no cone")
+            out.append({"type": "spot", "position": position, "look_at": (np.asarray(position) + direction).tolist(), "intensity": power,
+                        "cutoff_deg": math.degrees(outer), "beam_width_deg": max(math.degrees(inner), 1e-3)})
+        else:
+            raise AssetError(f"{lkey}.type: {kind!r} is not point, spot or directional")
+    return out

@@ -25,6 +25,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import shutil
 import sys
 import tempfile
 import time
@@ -92,6 +93,7 @@ def main() -> None:
           f"{sims.mean():.2f} s simulated (x{out['real_time_factor']:.2f} real time)")
     print(f"decomposition of 6 meshes: {cold_s:.2f} s cold, {warm_s * 1e3:.1f} ms cached (x{out['cache_speedup']:.0f})")
     print(f"scatter: {np.mean(scatter_s):.3f} s per frame (max {np.max(scatter_s):.3f}); load average {os.getloadavg()[0]:.1f}")
+    shutil.rmtree(work, ignore_errors=True)
     RESULTS.mkdir(parents=True, exist_ok=True)
     (RESULTS / "placement.json").write_text(json.dumps(out, indent=1))
 

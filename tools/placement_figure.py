@@ -14,6 +14,7 @@ Usage
 from __future__ import annotations
 
 import argparse
+import shutil
 import sys
 import tempfile
 from pathlib import Path
@@ -74,6 +75,7 @@ def main() -> int:
                   "camera": {"width": 480, "height": 360, "fov_deg": 40.0, "position": views[name][0], "look_at": views[name][1]}}
         images.append(render.render_frame(config).image)
         print(name, arr.report)
+    shutil.rmtree(folder, ignore_errors=True)
     out = ROOT / "docs" / "images" / "placement.png"
     Image.fromarray(np.concatenate(images, axis=1)).save(out)
     print(out)

@@ -159,23 +159,24 @@ def build_dict(scene: Scene) -> dict:
     return d
 
 
-def _light(light):
-    if light.type == "point":
-        return {"type": "point", "position": light.position, "intensity": {"type": "rgb", "value": light.intensity}}
-    if light.type == "spot":
-        spot = {"type": "spot", "to_world": mi.ScalarTransform4f().look_at(origin=light.position, target=light.look_at, up=_any_up(light)),
-                "intensity": {"type": "rgb", "value": light.intensity}, "cutoff_angle": light.cutoff_deg}
-        if light.beam_width_deg is not None:
-            spot["beam_width"] = light.beam_width_deg
-        return spot
-    if light.type == "directional":
-        return {"type": "directional", "direction": light.direction, "irradiance": {"type": "rgb", "value": light.irradiance}}
-    if light.type == "constant":
-        return {"type": "constant", "radiance": {"type": "rgb", "value": light.radiance}}
-    if light.type == "sunsky":
-        return _sunsky(light)
-    # right-handed about world +y; Mitsuba's envmap is +y up with no transform (kept as it was)
-    env = {"type": "envmap", "scale": light.scale, "to_world": mi.ScalarTransform4f().rotate([0.0, 1.0, 0.0], light.rotation_deg)}
+def spot_to_world(light) -> mi.ScalarTransform4f:
+    """A spot light's frame: at ``position``, its local +z towards ``look_at``."""
+    return mi.ScalarTransform4f().look_at(origin=light.position, target=light.look_at, up=_any_up(light.position, light.look_at))
+
+
+def directional_to_world(light) -> mi.ScalarTransform4f:
+    """A directional light's frame: its local +z along ``direction`` (the way the light travels)."""
+    return mi.ScalarTransform4f().look_at(origin=[0.0, 0.0, 0.0], target=light.direction, up=_any_up([0.0, 0.0, 0.0], light.direction))
+
+
+def envmap_to_world(light) -> mi.ScalarTransform4f:
+    """Right-handed about world +y; Mitsuba's envmap is +y up with no transform (kept as it was)."""
+    return mi.ScalarTransform4f().rotate([0.0, 1.0, 0.0], light.rotation_deg)
+
+
+def envmap_dict(light) -> dict:
+    """The ``envmap`` emitter of an envmap light (its image read as :func:`_exr_bitmap`, :func:`_hdr_bitmap` or by Mitsuba)."""
+    env = {"type": "envmap", "scale": light.scale, "to_world": envmap_to_world(light)}
     suffix = light.file.lower().rsplit(".", 1)[-1]
     if suffix in ("exr", "hdr"):
         env["bitmap"] = _exr_bitmap(light.file) if suffix == "exr" else _hdr_bitmap(light.file)
@@ -184,10 +185,39 @@ def _light(light):
     return env
 
 
+def texture_dict(tex, extent) -> dict:
+    """The Mitsuba texture of a material colour (an RGB triple, a checkerboard or an image), as a scene load makes it."""
+    return _texture(tex, extent)
+
+
+def _light(light):
+    if light.type == "point":
+        return {"type": "point", "position": light.position, "intensity": {"type": "rgb", "value": light.rgb()}}
+    if light.type == "spot":
+        spot = {"type": "spot", "to_world": spot_to_world(light),
+                "intensity": {"type": "rgb", "value": light.rgb()}, "cutoff_angle": light.cutoff_deg}
+        if light.beam_width_deg is not None:
+            spot["beam_width"] = light.beam_width_deg
+        return spot
+    if light.type == "directional":
+        return {"type": "directional", "to_world": directional_to_world(light), "irradiance": {"type": "rgb", "value": light.rgb()}}
+    if light.type == "constant":
+        return {"type": "constant", "radiance": {"type": "rgb", "value": light.rgb()}}
+    if light.type == "sunsky":
+        return _sunsky(light)
+    return envmap_dict(light)
+
+
 #: Mitsuba's sunsky frame to ours. Its sun_coordinates put north at local -x, east at -y and the
 #: zenith at +z (a mirrored compass); ours is +y up, north -z, east +x: columns are the images of
 #: local x (south -> +z), y (west -> -x) and z (up -> +y), a reflection (det -1), as it must be
 _SUNSKY_TO_WORLD = [[0.0, -1.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0], [1.0, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 1.0]]
+
+
+def sun_direction(light) -> list[float]:
+    """A sunsky's ``sun_direction``, unit length (world frame)."""
+    v = np.asarray(light.sun_direction, float)
+    return (v / np.linalg.norm(v)).tolist()
 
 
 def _sunsky(light) -> dict:
@@ -195,8 +225,7 @@ def _sunsky(light) -> dict:
     d = {"type": "sunsky", "to_world": mi.ScalarTransform4f(_SUNSKY_TO_WORLD), "turbidity": light.turbidity,
          "albedo": light.albedo, "sun_scale": light.sun_scale, "sky_scale": light.sky_scale}
     if light.sun_direction is not None:
-        v = np.asarray(light.sun_direction, float)
-        d["sun_direction"] = (v / np.linalg.norm(v)).tolist()
+        d["sun_direction"] = sun_direction(light)
     else:
         d.update(latitude=light.latitude, longitude=light.longitude, timezone=light.timezone, year=light.year,
                  month=light.month, day=light.day, hour=light.hour, minute=light.minute)
@@ -228,8 +257,8 @@ def _exr_bitmap(path: str) -> mi.Bitmap:
     return mi.Bitmap(np.ascontiguousarray(rgb), mi.Bitmap.PixelFormat.RGB)
 
 
-def _any_up(light):
-    d = np.asarray(light.look_at, float) - np.asarray(light.position, float)
+def _any_up(origin, target):
+    d = np.asarray(target, float) - np.asarray(origin, float)
     d /= np.linalg.norm(d)
     up = np.array([0.0, 1.0, 0.0]) if abs(d[1]) < 0.9 else np.array([1.0, 0.0, 0.0])
     return up.tolist()

@@ -48,6 +48,7 @@ from pydantic import Field, model_validator
 from ..errors import KeyedError
 from ..validation import FileName, NonNegFloat, PositiveFloat, Strict, Vec3, typed_union
 from .boards import ARUCO_DICTIONARIES, charuco_marker_count, layout, nearest_circle_distance
+from .colour_temperature import TEMPERATURE_RANGE_K, blackbody_rgb, luminance_of
 from .sun import sun_vector
 
 RGB = Annotated[list[NonNegFloat], Field(min_length=3, max_length=3)]
@@ -301,6 +302,9 @@ SUN_CLOCK_KEYS = ("latitude", "longitude", "timezone", "year", "month", "day", "
 #: the keys only a ``sunsky`` light takes
 SUNSKY_KEYS = ("sun_direction", *SUN_CLOCK_KEYS, "turbidity", "albedo", "sun_scale", "sky_scale")
 
+#: the field holding each coloured light's RGB (what ``temperature_k`` recolours)
+LIGHT_COLOUR_FIELDS = {"point": "intensity", "spot": "intensity", "directional": "irradiance", "constant": "radiance"}
+
 
 class Light(Strict):
     """A light that is not an object: point, spot, directional, constant, envmap or sunsky.
@@ -310,6 +314,12 @@ class Light(Strict):
     (envmap, an equirectangular ``.exr`` or ``.hdr`` image, turned by
     ``rotation_deg`` about world +y, right-handed: counter-clockwise seen
     from above).
+
+    ``name`` (default ``light_<k>``, k = 1, 2, ... in file order) lets a
+    config change the light (``[scene.lights.<name>]``). ``temperature_k``
+    (point, spot, directional, constant) colours the light as a blackbody of
+    that temperature: its RGB becomes the blackbody's linear sRGB with the
+    luminance of the RGB given (:func:`render.scene.colour_temperature.blackbody_rgb`).
 
     ``sunsky`` is Mitsuba's Hosek-Wilkie sun and sky, world +y up, north
     -z, east +x: the sun at ``sun_direction`` (the world direction towards
@@ -321,6 +331,7 @@ class Light(Strict):
     """
 
     type: Literal["point", "spot", "directional", "constant", "envmap", "sunsky"]
+    name: Optional[str] = None
     position: Optional[Vec3] = None
     look_at: Optional[Vec3] = None
     direction: Optional[Vec3] = None
@@ -345,6 +356,12 @@ class Light(Strict):
     albedo: Annotated[float, Field(ge=0, le=1)] = 0.3
     sun_scale: NonNegFloat = 1.0
     sky_scale: NonNegFloat = 1.0
+    temperature_k: Optional[Annotated[float, Field(ge=TEMPERATURE_RANGE_K[0], le=TEMPERATURE_RANGE_K[1])]] = None
+
+    def rgb(self) -> list[float]:
+        """The RGB the renderer gets: ``intensity``, ``irradiance`` or ``radiance``, coloured by ``temperature_k`` if set."""
+        rgb = getattr(self, LIGHT_COLOUR_FIELDS[self.type])
+        return rgb if self.temperature_k is None else blackbody_rgb(self.temperature_k, luminance_of(rgb))
 
     @model_validator(mode="after")
     def _fields(self):
@@ -363,6 +380,8 @@ class Light(Strict):
             for f in SUNSKY_KEYS:
                 if f in self.model_fields_set:
                     raise KeyedError(f, f"only a sunsky light takes it, not a {self.type} light")
+        if self.temperature_k is not None and self.type not in LIGHT_COLOUR_FIELDS:
+            raise KeyedError("temperature_k", f"colours a point, spot, directional or constant light, not a {self.type} light")
         if self.type != "envmap" and "rotation_deg" in self.model_fields_set:
             raise KeyedError("rotation_deg", f"only an envmap light takes it, not a {self.type} light")
         if self.type == "sunsky":
@@ -427,6 +446,13 @@ class Scene(Strict):
             seen.add(obj.name)
             if isinstance(obj.material, str) and obj.material not in self.materials:
                 raise KeyedError(f"objects[{i}].material", f"no material named {obj.material!r} in [materials]")
+        lights = set()
+        for i, light in enumerate(self.lights):
+            if light.name is None:
+                light.name = f"light_{i + 1}"
+            if light.name in lights:
+                raise KeyedError(f"lights[{i}].name", f"{light.name!r} is used by an earlier light too")
+            lights.add(light.name)
         if not self.objects and not self.lights:
             raise KeyedError("objects", "the scene has no objects and no lights")
         return self

@@ -30,8 +30,27 @@ def _files_absolute(fields: dict, base: Path) -> dict:
     return fields
 
 
+def _merge(into: dict, over: dict) -> dict:
+    """``over`` set on a copy of ``into``; a table without ``type`` changes the table it lands on field by field.
+
+    A table with a ``type`` (a whole material, a texture) replaces what was there.
+    """
+    out = copy.deepcopy(into)
+    for key, value in over.items():
+        if isinstance(value, dict) and "type" not in value and isinstance(out.get(key), dict):
+            out[key] = _merge(out[key], value)
+        else:
+            out[key] = value
+    return out
+
+
 def apply_overrides(raw: dict, overrides: dict, base: Path | None = None) -> tuple[dict, dict[int, str], list[str]]:
     """Apply ``{object_name: {field: value}}`` to the raw scene dict.
+
+    A ``material`` table without ``type`` changes the object's own material
+    (a named one is copied first) field by field, as does any table without
+    ``type`` (``material.color = { file = ... }`` swaps an image texture's
+    file); a table with ``type`` replaces the whole value.
 
     Parameters
     ----------
@@ -60,20 +79,71 @@ def apply_overrides(raw: dict, overrides: dict, base: Path | None = None) -> tup
         if index is None:
             missing.append(name)
             continue
-        objects[index].update(_files_absolute(fields, base) if base is not None else fields)
+        fields = _files_absolute(fields, base) if base is not None else fields
+        material = fields.get("material")
+        current = objects[index].get("material")
+        if isinstance(material, dict) and "type" not in material and isinstance(current, str) and isinstance(raw.get("materials", {}).get(current), dict):
+            objects[index]["material"] = copy.deepcopy(raw["materials"][current])  # a named material, changed for this object only
+        objects[index] = _merge(objects[index], fields)
         touched[index] = name
     return raw, touched, missing
 
 
-def _override_key(key: str, touched: dict[int, str]) -> str:
-    """``objects[3].radius`` -> ``scene.objects.<name of object 3>.radius``."""
+#: light types that make the environment (``[scene.environment]``)
+ENVIRONMENT_TYPES = ("envmap", "sunsky")
+
+
+def apply_light_overrides(raw: dict, lights: dict, environment: dict, base: Path | None = None) -> tuple[dict, dict[int, str], list[str]]:
+    """Apply ``{light_name: {field: value}}`` and the environment's fields to the raw scene dict.
+
+    Returns
+    -------
+    raw : dict
+        A copy with the overrides applied (files resolved against ``base``).
+    touched : dict
+        ``{light index: key prefix}`` (``scene.lights.<name>`` or ``scene.environment``).
+    problems : list of str
+        ``(key, message)`` pairs: names that match no light, an environment the scene lacks.
+    """
+    raw = copy.deepcopy(raw)
+    entries = raw.get("lights", [])
+    touched, problems = {}, []
+
+    def apply(index, fields, prefix):
+        fields = copy.deepcopy(fields)
+        if base is not None and isinstance(fields.get("file"), str) and fields["file"] and "\x00" not in fields["file"]:
+            fields["file"] = _resolve(base, fields["file"])
+        entries[index] = _merge(entries[index], fields)
+        touched[index] = prefix
+
+    for name, fields in lights.items():
+        index = next((i for i, light in enumerate(entries) if isinstance(light, dict) and light.get("name", f"light_{i + 1}") == name), None)
+        if index is None:
+            problems.append((f"scene.lights.{key_part(name)}", "no light of that name"))
+            continue
+        apply(index, fields, f"scene.lights.{key_part(name)}")
+    if environment:
+        found = [i for i, light in enumerate(entries) if isinstance(light, dict) and light.get("type") in ENVIRONMENT_TYPES]
+        if len(found) != 1:
+            problems.append(("scene.environment", f"the scene has {len(found)} envmap or sunsky lights, not one"))
+        else:
+            apply(found[0], environment, "scene.environment")
+    return raw, touched, problems
+
+
+def _override_key(key: str, touched: dict[int, str], lights: dict[int, str] | None = None) -> str:
+    """``objects[3].radius`` -> ``scene.objects.<name of object 3>.radius`` (``lights[1].file`` -> ``scene.lights.<name>.file``)."""
+    m = re.match(r"lights\[(\d+)\]", key)
+    if m and lights and int(m.group(1)) in lights:
+        return join_key(lights[int(m.group(1))], key[m.end():].lstrip("."))
     m = re.match(r"objects\[(\d+)\]", key)
     if m and int(m.group(1)) in touched:
         return join_key(f"scene.objects.{key_part(touched[int(m.group(1))])}", key[m.end():].lstrip("."))
     return join_key("scene.objects", key)
 
 
-def load_scene(path: str | Path, overrides: dict | None = None, overrides_file: str | Path | None = None) -> Scene:
+def load_scene(path: str | Path, overrides: dict | None = None, overrides_file: str | Path | None = None,
+               lights: dict | None = None, environment: dict | None = None) -> Scene:
     """Load ``path`` (our TOML format) into a validated :class:`Scene`.
 
     Relative file names inside (meshes, textures, environment maps) are
@@ -88,6 +158,9 @@ def load_scene(path: str | Path, overrides: dict | None = None, overrides_file: 
     overrides_file : str or pathlib.Path, optional
         The config file the overrides come from: their errors name it and the
         key ``scene.objects.<name>.<field>``. Default: the scene file.
+    lights, environment : dict, optional
+        ``{light_name: {field: value}}`` from ``[scene.lights]`` and the
+        fields of ``[scene.environment]`` (the one envmap or sunsky light).
 
     Raises
     ------
@@ -106,16 +179,19 @@ def load_scene(path: str | Path, overrides: dict | None = None, overrides_file: 
         scene = Scene.model_validate(raw)
     except ValidationError as e:
         raise SceneError(validation_lines(path, e))
-    touched = {}
-    if overrides:
-        source = Path(overrides_file) if overrides_file is not None else path
-        raw, touched, missing = apply_overrides(raw, overrides, source.parent)
+    touched, touched_lights = {}, {}
+    source = Path(overrides_file) if overrides_file is not None else path
+    if overrides or lights or environment:
+        raw, touched, missing = apply_overrides(raw, overrides or {}, source.parent)
         if missing:
             raise ConfigError([f"{source}: scene.objects.{key_part(name)}: no object of that name in {path}" for name in missing])
+        raw, touched_lights, unmatched = apply_light_overrides(raw, lights or {}, environment or {}, source.parent)
+        if unmatched:
+            raise ConfigError([f"{source}: {key}: {message} in {path}" for key, message in unmatched])
         try:
             scene = Scene.model_validate(raw)
         except ValidationError as e:
-            raise ConfigError([f"{source}: {_override_key(key, touched)}: {message}" for key, message in validation_items(e)])
+            raise ConfigError([f"{source}: {_override_key(key, touched, touched_lights)}: {message}" for key, message in validation_items(e)])
     scene.path = str(path)
 
     def origin(index: int, field: str) -> tuple[Path, str]:
@@ -153,7 +229,8 @@ def load_scene(path: str | Path, overrides: dict | None = None, overrides_file: 
             tex.file = check(tex.file, where, f"{key}.color.file")
     for i, light in enumerate(scene.lights):
         if light.file is not None:
-            light.file = check(light.file, path, f"lights[{i}].file")
+            given = i in touched_lights and "file" in (environment if touched_lights[i] == "scene.environment" else lights[light.name])
+            light.file = check(light.file, *((source, f"{touched_lights[i]}.file") if given else (path, f"lights[{i}].file")))
     if problems:
         raise (SceneError if all(p.startswith(f"{path}: ") for p in problems) else ConfigError)(problems)
     return scene

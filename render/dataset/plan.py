@@ -22,8 +22,8 @@ from ..engine.kernel import COMPILED_KEYS, KernelSpec
 from ..errors import ConfigError, KeyedError
 from ..scene.assets import scene_problems
 from ..validation import key_part, read_toml, validation_lines
-from . import sampling
-from .scene_diff import object_changes
+from . import sampling, views
+from .scene_diff import light_changes, object_changes
 from .spec import DatasetCfg
 
 #: keys a dataset cannot vary, and why (a key, its parents and children are refused):
@@ -90,6 +90,9 @@ class DatasetPlan:
         every frame sets them (:meth:`Renderer.set_objects`) on a scene
         loaded as frame 0, so a frame's scene is the same whatever the worker
         rendered before it.
+    varying_lights : tuple of int
+        Indices of the scene's lights that differ from frame 0 in some frame,
+        set in every frame the same way (:meth:`Engine.set_lights`).
     fingerprint : str
         sha256 of the config and the scene file: a folder made from another
         config is refused.
@@ -105,10 +108,11 @@ class DatasetPlan:
     cameras: tuple
     varying_objects: tuple
     fingerprint: str
+    varying_lights: tuple = ()
 
     def values(self, index: int) -> dict:
-        """Dotted key -> sampled value of frame ``index``."""
-        return sampling.frame_values(self.dataset, self.seed, index)
+        """Dotted key -> sampled value of frame ``index`` (a view's pose: its first try, :mod:`render.dataset.views`)."""
+        return _values(self.dataset, self.seed, index)
 
     def frame(self, index: int) -> tuple[dict, LoadedConfig]:
         """The sampled values and the validated config of frame ``index``."""
@@ -127,6 +131,10 @@ class DatasetPlan:
     def write_extra(self, frame, root: Path, stem: str) -> dict:
         """Write files of the frame beyond those of ``render image`` and the depth PNG; kind -> path."""
         return {}
+
+
+def _values(ds: DatasetCfg, seed: int, index: int) -> dict:
+    return {**sampling.frame_values(ds, seed, index), **views.first_pose(ds, seed, index)}
 
 
 def _split(path, line):
@@ -220,14 +228,15 @@ def plan_dataset(path: str | Path) -> DatasetPlan:
             why = _fixed_reason(key)
             if why:
                 lines.append(f"{path}: dataset.{table}.{key_part(key)}: cannot vary: {why}")
+    lines += [f"{path}: dataset.vary.{key_part(key)}.{message}" for key, message in sampling.expand_files(ds, path.parent)]
     if lines:
         raise ConfigError(lines)
 
     base = {k: v for k, v in raw.items() if k != "dataset"}
     count = sampling.frame_count(ds)
-    first_scene, bad_frames, kernels, varying = None, [], None, set()
+    first_scene, bad_frames, kernels, varying, varying_lights = None, [], None, set(), set()
     for index in range(count):
-        values = sampling.frame_values(ds, cfg.seed, index)
+        values = _values(ds, cfg.seed, index)
         try:
             loaded = validate_frame(path, base, values)
             if loaded.scene is not None:
@@ -239,6 +248,7 @@ def plan_dataset(path: str | Path) -> DatasetPlan:
                     first_scene = loaded.scene
                 else:
                     varying.update(object_changes(first_scene, loaded.scene))
+                    varying_lights.update(light_changes(first_scene, loaded.scene))
         except ConfigError as e:
             bad_frames.append((index, values, e.lines))
             continue
@@ -252,9 +262,16 @@ def plan_dataset(path: str | Path) -> DatasetPlan:
             raise ConfigError(f"{path}: dataset: frame {index}: {e}")
     if bad_frames:
         raise ConfigError(report_frames(path, count, bad_frames))
+    view = views.view_of(ds)
+    if view is not None:
+        view_key = f"{path}: dataset.vary.\"{views.VIEW_KEY}\""
+        if loaded.rig or loaded.scene is None:
+            raise ConfigError(f"{view_key}: a view of an object needs one camera and a scene in our TOML format")
+        if not views.matching(view, [o.name for o in first_scene.objects]):
+            raise ConfigError(f"{view_key}.object: {view.object!r} matches no object of the scene")
 
     abs_path = path.resolve()
     return DatasetPlan(path=abs_path, raw=base, dataset=ds, seed=cfg.seed, count=count, name=cfg.name or path.stem,
                        kernels=tuple(kernels), cameras=tuple(c.name for c in loaded.rig) if loaded.rig else (),
-                       varying_objects=tuple(sorted(varying)),
+                       varying_objects=tuple(sorted(varying)), varying_lights=tuple(sorted(varying_lights)),
                        fingerprint=fingerprint(raw, Path(loaded.cfg.scene.file)))

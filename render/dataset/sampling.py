@@ -8,6 +8,7 @@ frames, on which worker draws them or on the order of the keys.
 
 from __future__ import annotations
 
+import colorsys
 import copy
 import math
 from typing import Any
@@ -15,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from ..seeds import FrameSeeds
-from .spec import DatasetCfg, Orbit, Vary, span
+from .spec import HSV, DatasetCfg, ObjectView, Orbit, SphereCap, Vary, span
 
 
 def _plain(x):
@@ -41,9 +42,39 @@ def orbit_position(orbit: Orbit, rng: np.random.Generator) -> list[float]:
     return _plain(np.asarray(orbit.target, float) + offset)
 
 
+def cap_point(cap: SphereCap, rng: np.random.Generator) -> list[float]:
+    """A point on the cap: uniform in area (cos of the polar angle uniform), distance uniform in ``radius_m``.
+
+    The azimuth is measured in the plane normal to ``axis`` from the
+    direction of the world axis least aligned with ``axis`` (x, then z).
+    """
+    r0, r1 = span(cap.radius_m)
+    radius = rng.uniform(r0, r1)
+    cos_polar = rng.uniform(math.cos(math.radians(cap.polar_max_deg)), 1.0)
+    azimuth = rng.uniform(0.0, 2.0 * math.pi)
+    axis = np.asarray(cap.axis, float) / np.linalg.norm(cap.axis)
+    ref = np.eye(3)[0] if abs(axis[0]) < 0.9 else np.eye(3)[2]
+    u = ref - axis * (ref @ axis)
+    u /= np.linalg.norm(u)
+    v = np.cross(axis, u)
+    sin_polar = math.sqrt(max(0.0, 1.0 - cos_polar * cos_polar))
+    direction = cos_polar * axis + sin_polar * (math.cos(azimuth) * u + math.sin(azimuth) * v)
+    return _plain(np.asarray(cap.centre, float) + radius * direction)
+
+
+def hsv_colour(hsv: HSV, rng: np.random.Generator) -> list[float]:
+    """An RGB triple whose hue (wrapped at 360 degrees), saturation and value are uniform in their ranges."""
+    h, s, v = (rng.uniform(*span(getattr(hsv, name))) for name in ("hue_deg", "saturation", "value"))
+    return _plain(colorsys.hsv_to_rgb((h / 360.0) % 1.0, s, v))
+
+
 def draw(spec: Vary, rng: np.random.Generator) -> Any:
     """One value of a distribution (a float, a list of floats or a choice)."""
     kind = spec.kind
+    if kind == "sphere_cap":
+        return cap_point(spec.sphere_cap, rng)
+    if kind == "hsv":
+        return hsv_colour(spec.hsv, rng)
     if kind == "choice":
         return copy.deepcopy(spec.choice[int(rng.integers(len(spec.choice)))])
     if kind == "orbit":
@@ -69,7 +100,11 @@ def frame_values(ds: DatasetCfg, seed: int, index: int) -> dict:
     """Dotted key -> value for frame ``index``: sweep point, then draws.
 
     An orbit adds ``camera.look_at`` (its target) after ``camera.position``
-    (``rig.look_at`` after ``rig.position``).
+    (``rig.look_at`` after ``rig.position``). A view of an object
+    (:class:`~render.dataset.spec.ObjectView`) is drawn by
+    :mod:`render.dataset.views`, which needs the scene: it is left out here.
+    ``files`` distributions must have been expanded into choices
+    (:func:`render.dataset.views.expand_files`, done when the dataset is planned).
     """
     values = {}
     if ds.sweep:
@@ -80,6 +115,8 @@ def frame_values(ds: DatasetCfg, seed: int, index: int) -> dict:
             values[key] = copy.deepcopy(ds.sweep[key][choice])
     seeds = FrameSeeds(seed, index)
     for key, spec in ds.vary.items():
+        if isinstance(spec, ObjectView):
+            continue
         values[key] = draw(spec, seeds.vary_rng(key))
         if spec.orbit is not None:
             values[key.rsplit(".", 1)[0] + ".look_at"] = [float(v) for v in spec.orbit.target]
@@ -94,3 +131,32 @@ def _unravel(point: int, sizes: list[int]) -> list[int]:
         out.append(i)
     return out[::-1]
 
+
+
+def expand_files(ds: DatasetCfg, base) -> list[tuple[str, str]]:
+    """Replace every ``files = "glob"`` of ``ds.vary`` by a choice of the files it matches, in place.
+
+    Parameters
+    ----------
+    ds : DatasetCfg
+    base : pathlib.Path
+        The config's folder (relative globs are relative to it).
+
+    Returns
+    -------
+    list of (key, message)
+        Globs that match no file.
+    """
+    import glob
+    from pathlib import Path
+
+    problems = []
+    for key, spec in ds.vary.items():
+        if isinstance(spec, Vary) and spec.files is not None:
+            pattern = spec.files if Path(spec.files).is_absolute() else str(Path(base) / spec.files)
+            matches = sorted(str(Path(p).resolve()) for p in glob.glob(pattern, recursive=True) if Path(p).is_file())
+            if not matches:
+                problems.append((key, f"files: {spec.files!r} matches no file"))
+                continue
+            ds.vary[key] = Vary(choice=matches)
+    return problems

@@ -1,18 +1,22 @@
-"""Which object changes between frames a loaded scene can take without reloading.
+"""Which object and light changes between frames a loaded scene can take without reloading.
 
 The engine says what is data (:mod:`render.engine.kernel`): through ``mi.traverse`` a frame may re-pose an object (``position``,
-``rotation_deg``, ``scale``), change its area emitter's ``radiance`` and the
-RGB colour of a diffuse or plastic material: data only, the compiled kernels
-stay. Anything else (shape, size, mesh file, material type, textures, adding
-or removing an emitter, velocity) would need a new scene and is refused
-when the dataset is planned, naming the key.
+``rotation_deg``, ``scale``), change its area emitter's ``radiance``, the
+RGB colour or the image of a diffuse or plastic material, a rough
+conductor's roughness, and a light's fields of
+:data:`~render.engine.kernel.LIGHT_DATA_FIELDS` (position, intensity,
+colour temperature, an environment map's image, rotation and scale, the
+sun's direction): data only, the compiled kernels stay. Anything else
+(shape, size, mesh file, material type, adding or removing an emitter,
+velocity, a light's type) would need a new scene and is refused when the
+dataset is planned, naming the key.
 """
 
 from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
-from ..engine.kernel import POSE_FIELDS, RECOLOURABLE_MATERIALS
+from ..engine.kernel import LIGHT_DATA_FIELDS, POSE_FIELDS, RECOLOURABLE_MATERIALS, ROUGH_MATERIALS
 from ..errors import KeyedError
 
 if TYPE_CHECKING:
@@ -58,11 +62,53 @@ def object_changes(before: Scene, after: Scene) -> dict:
                              "it cannot also be posed per frame")
         ma, mb = before.material_of(a), after.material_of(b)
         mat_changed = _differing(ma.model_dump(), mb.model_dump())
-        if mat_changed:
-            colour_only = (mat_changed == {"color"} and mb.type in RECOLOURABLE_MATERIALS and b.shape != "chessboard"
-                           and isinstance(ma.color, list) and isinstance(mb.color, list))
-            if not colour_only:
-                raise KeyedError(f"scene.objects.{b.name}.material", f"{RELOAD} (only the RGB colour of a diffuse or plastic material can)")
+        if mat_changed and not _material_data(ma, mb, mat_changed, b.shape):
+            raise KeyedError(f"scene.objects.{b.name}.material", f"{RELOAD} (only the RGB colour or image file of a diffuse or plastic material "
+                             "and a rough conductor's roughness can)")
         if changed or mat_changed:
             changes[iid] = (b, mb)
+    return changes
+
+
+def _same_image(a, b) -> bool:
+    """Two image textures that differ in their file at most (the data a bitmap texture swaps)."""
+    return all(getattr(t, "type", None) == "image" for t in (a, b)) and a.encoding == b.encoding
+
+
+def _material_data(ma, mb, changed: set, shape: str) -> bool:
+    """Whether a material's change from ``ma`` to ``mb`` is traversable data."""
+    if ma.type != mb.type or ma.two_sided != mb.two_sided or shape in ("chessboard", "charuco", "circles_grid"):
+        return False
+    colour = "color" not in changed or mb.type in RECOLOURABLE_MATERIALS and (
+        isinstance(ma.color, list) and isinstance(mb.color, list) or _same_image(ma.color, mb.color))
+    rough = "roughness" not in changed or mb.type in ROUGH_MATERIALS
+    return colour and rough and changed <= {"color", "roughness"}
+
+
+def light_changes(before: Scene, after: Scene) -> dict:
+    """Lights of ``after`` that differ from ``before`` in fields a loaded scene sets as data.
+
+    Returns
+    -------
+    dict of int -> Light
+        Index in the scene's lights -> the light of ``after``, for every light that changed.
+
+    Raises
+    ------
+    KeyedError
+        ``scene.lights.<name>.<field>`` for a change that needs a reload.
+    """
+    changes = {}
+    for index, (a, b) in enumerate(zip(before.lights, after.lights)):
+        changed = _differing(a.model_dump(), b.model_dump())
+        if not changed:
+            continue
+        allowed = LIGHT_DATA_FIELDS.get(a.type, frozenset()) if a.type == b.type else frozenset()
+        other = sorted(changed - allowed)
+        if a.type == "sunsky" and (a.sun_direction is None) != (b.sun_direction is None):
+            other = other or ["sun_direction"]
+        if other:
+            raise KeyedError(f"scene.lights.{b.name}.{other[0]}",
+                             f"{RELOAD} (a {a.type} light can change {', '.join(sorted(allowed)) or 'nothing'})")
+        changes[index] = b
     return changes

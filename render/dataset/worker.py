@@ -27,6 +27,7 @@ from typing import TYPE_CHECKING
 from ..frame import write_frame
 from ..io.atomic import all_or_nothing
 from ..labels.bop import write_masks
+from . import views
 from .exporters import depth_png_mm
 from .plan import stem as frame_stem
 
@@ -115,15 +116,23 @@ def frame_job(plan: DatasetPlan, index: int, out_root: str | Path | None = None,
         t0 = time.perf_counter()
         values, loaded = plan.frame(index)
         state = _renderer(plan, threads, recycle_after)
-        if plan.varying_objects:
-            scene = loaded.scene
-            for pipeline in state.pipelines:
+        scene = loaded.scene
+        for pipeline in state.pipelines:
+            if plan.varying_objects:
                 pipeline.engine.set_objects(
                     {iid: (scene.objects[iid - 1], scene.material_of(scene.objects[iid - 1])) for iid in plan.varying_objects})
+            if plan.varying_lights:
+                pipeline.engine.set_lights({index: scene.lights[index] for index in plan.varying_lights})
+        view = None
+        if views.view_of(plan.dataset) is not None:  # the camera's pose is the first try that sees the target
+            view = views.choose(plan, index, values, state.pipelines[0].engine)
+            values, loaded = view.values, view.loaded
         root = Path(out_root) if out_root is not None else Path(tempfile.mkdtemp(prefix="render-frame-", dir=_scratch()))
         try:
             stem = frame_stem(index)
             extra = plan.metadata(index, values)
+            if view is not None:
+                extra["dataset"]["view"] = view.info
             cameras = [(c.name, c.loaded) for c in loaded.rig] if loaded.rig else [(None, loaded)]
             files, described = {}, {}
             with all_or_nothing():  # a write that fails (a full disk) leaves none of the frame's files

@@ -17,7 +17,7 @@ import numpy as np
 from ..camera.model import CameraModel
 from ..errors import EngineError, SceneError
 from . import slices
-from .kernel import RECOLOURABLE_MATERIALS, KernelSpec
+from .kernel import RECOLOURABLE_MATERIALS, ROUGH_MATERIALS, KernelSpec
 from .setup import start
 from .tiles import tile_seed
 
@@ -133,6 +133,7 @@ class Engine:
         self._loaded_scene = loaded.scene  # object poses at load time, for set_objects
         self._object_params = None  # mi.traverse(scene), made by the first set_objects
         self._mesh_at_load = {}  # instance id -> (vertices, normals) of a mesh at its load-time pose
+        self._pixels = {}  # (kind, file, encoding) -> the TensorXf a load makes of an image (set_objects, set_lights)
 
     # ------------------------------------------------------------ loading
     def _instance_table(self):
@@ -227,6 +228,8 @@ class Engine:
             inverse transpose). The caller has checked that nothing else
             differs (:func:`render.dataset.scene_diff.object_changes`).
         """
+        import drjit as dr
+
         from .scene_builder import object_to_world, shape_key
 
         mi = self.mi
@@ -242,10 +245,79 @@ class Engine:
                 self._pose_mesh(params, key, iid, matrix @ np.linalg.inv(object_to_world(self._loaded_scene.objects[iid - 1])))
             if obj.emitter is not None:
                 params[f"{key}.emitter.radiance.value"] = mi.Color3f(*obj.emitter.radiance)
-            if isinstance(material.color, list) and material.type in RECOLOURABLE_MATERIALS:
-                inner = "brdf_0." if material.two_sided else ""
+            inner = "brdf_0." if material.two_sided else ""
+            if material.type in RECOLOURABLE_MATERIALS:
                 name = "reflectance" if material.type == "diffuse" else "diffuse_reflectance"
-                params[f"{key}.bsdf.{inner}{name}.value"] = mi.Color3f(*material.color)
+                if isinstance(material.color, list):
+                    params[f"{key}.bsdf.{inner}{name}.value"] = mi.Color3f(*material.color)
+                elif getattr(material.color, "type", None) == "image":
+                    params[f"{key}.bsdf.{inner}{name}.data"] = self._image(material.color)
+            if material.type in ROUGH_MATERIALS:
+                params[f"{key}.bsdf.{inner}alpha.value"] = dr.opaque(mi.Float, float(material.roughness))
+        params.update()
+
+    def _image(self, where):
+        """The pixels (TensorXf) a scene load makes of an image texture or an envmap light's file, read once per file."""
+        from .scene_builder import envmap_dict, texture_dict
+
+        mi = self.mi
+        envmap = getattr(where, "type", None) == "envmap"
+        key = ("envmap", where.file, None) if envmap else ("texture", where.file, where.encoding)
+        if key not in self._pixels:
+            import drjit as dr
+
+            made = mi.load_dict(envmap_dict(where) if envmap else texture_dict(where, (1.0, 1.0)))
+            data = mi.TensorXf(mi.traverse(made)["data"])
+            dr.eval(data)  # evaluated now, like every later frame's: the set-up kernels see one kind of input
+            self._pixels[key] = data
+        return self._pixels[key]
+
+    def set_lights(self, lights: dict) -> None:
+        """Set lights' values through ``mi.traverse`` (data only: no recompile).
+
+        Parameters
+        ----------
+        lights : dict of int -> render.scene.description.Light
+            Index in the scene's lights -> its new description. Applied (per
+            type, :data:`~render.engine.kernel.LIGHT_DATA_FIELDS`): a point
+            light's position, a spot's frame, a directional light's
+            direction, each one's RGB (``temperature_k`` included); an
+            envmap's image (read once per file, as a load reads it), scale
+            and rotation; a sunsky's sun direction, turbidity and albedo
+            (its ``sun_scale`` and ``sky_scale`` are compiled in). The caller has checked that nothing else differs
+            (:func:`render.dataset.scene_diff.light_changes`).
+        """
+        import drjit as dr
+
+        from .scene_builder import directional_to_world, envmap_to_world, spot_to_world, sun_direction
+
+        mi = self.mi
+        if self._object_params is None:
+            self._object_params = mi.traverse(self.scene)
+        params = self._object_params
+        for index, light in lights.items():
+            key = f"light{index}"
+            if light.type == "point":
+                params[f"{key}.position"] = mi.Point3f(*light.position)
+            elif light.type == "spot":
+                params[f"{key}.to_world"] = mi.AffineTransform4f(np.array(spot_to_world(light).matrix))
+            elif light.type == "directional":
+                params[f"{key}.to_world"] = mi.AffineTransform4f(np.array(directional_to_world(light).matrix))
+            elif light.type == "envmap":
+                params[f"{key}.data"] = self._image(light)
+                params[f"{key}.scale"] = dr.opaque(mi.Float, float(light.scale))  # a Python float would be a literal: a new kernel
+                params[f"{key}.to_world"] = mi.AffineTransform4f(np.array(envmap_to_world(light).matrix))
+            elif light.type == "sunsky":
+                if light.sun_direction is not None:
+                    params[f"{key}.sun_direction"] = mi.Vector3f(*sun_direction(light))
+                params[f"{key}.turbidity"] = dr.opaque(mi.Float, float(light.turbidity))
+                params[f"{key}.albedo.value"] = dr.opaque(mi.Float, float(light.albedo))
+            if light.type in ("point", "spot"):
+                params[f"{key}.intensity.value"] = mi.Color3f(*light.rgb())
+            elif light.type == "directional":
+                params[f"{key}.irradiance.value"] = mi.Color3f(*light.rgb())
+            elif light.type == "constant":
+                params[f"{key}.radiance.value"] = mi.Color3f(*light.rgb())
         params.update()
 
     def set_emission(self, radiance: dict, intensity: dict) -> None:
@@ -469,7 +541,7 @@ class Engine:
         origin, direction, inside = sensor.masked_rays(u, v, None, tau)
         return origin, direction, inside, tau
 
-    def amodal_masks(self) -> np.ndarray:
+    def amodal_masks(self, only=None) -> np.ndarray:
         """Each object alone: the pixels whose chief ray meets it, whatever lies in front of it.
 
         For every object, a Mitsuba scene holding only its shape (the very
@@ -479,6 +551,11 @@ class Engine:
         ``scene.ray_test``). That is what a ground-truth pass of a scene
         holding only that object gives, surfaces that coincide with another
         object's (a box standing on the floor) included.
+
+        Parameters
+        ----------
+        only : iterable of int, optional
+            Instance ids to test (the others' masks stay empty); default all.
 
         Returns
         -------
@@ -496,7 +573,7 @@ class Engine:
             # made after the chunk's objects are posed (a scene builds its acceleration structure when it
             # loads), each shape under its own id: a dict key becomes the shape's id, and ids name its parameters
             alone = [(i, mi.load_dict({"type": "scene", shape_key(i + 1): shapes[shape_key(i + 1)]}, optimize=False))
-                     for i in range(n) if shape_key(i + 1) in shapes]
+                     for i in range(n) if shape_key(i + 1) in shapes and (only is None or i + 1 in only)]
             origin, direction, inside, _ = self._chief_rays(chunk)
             ray = mi.Ray3f(origin, direction)
             dr.eval(ray)  # once, for every object
@@ -508,6 +585,39 @@ class Engine:
                 dr.eval(hit)
                 out[i, pixels] = np.broadcast_to(np.asarray(hit, bool).reshape(-1), pixels.shape)
         return out.reshape(n, self.height, W)
+
+    def object_bounds(self, instance_id: int) -> tuple[np.ndarray, np.ndarray]:
+        """World-space axis-aligned bounds ``(lo, hi)`` (m, (3,) each) of an object as this frame poses it."""
+        from .scene_builder import shape_key
+
+        key = shape_key(instance_id)
+        shape = next((s for s in self.scene.shapes() if s.id() == key), None)
+        if shape is None:
+            raise EngineError(f"no shape for instance id {instance_id}")
+        box = shape.bbox()
+        return np.array(box.min, float), np.array(box.max, float)
+
+    def visible_pixels(self, instance_ids) -> dict:
+        """Per object, its visible and its amodal pixel counts in this frame's image.
+
+        Visible: pixels whose chief ray first meets the object (the ``id``
+        of :meth:`ground_truth`); amodal: pixels whose chief ray meets it at
+        all (:meth:`amodal_masks`). Both are exact ray casts at the pixel
+        centres, no path tracing.
+
+        Returns
+        -------
+        dict of int -> (int, int)
+            Instance id -> ``(visible, amodal)``.
+        """
+        ids = set(int(i) for i in instance_ids)
+        visible = {i: 0 for i in ids}
+        for chunk in self._row_chunks():
+            labels = self._labels(chunk)["id"]
+            for i in ids:
+                visible[i] += int(np.count_nonzero(labels == i))
+        amodal = self.amodal_masks(only=ids)
+        return {i: (visible[i], int(np.count_nonzero(amodal[i - 1]))) for i in ids}
 
     def _instances(self, registry_ids: np.ndarray) -> np.ndarray:
         """Our instance ids (0: none) of Mitsuba shape registry ids."""

@@ -41,6 +41,19 @@ POSE_FIELDS = frozenset({"position", "rotation_deg", "scale"})
 #: material types whose RGB colour is a traversable parameter (with the area
 #: emitter's radiance, the only other per-object data)
 RECOLOURABLE_MATERIALS = frozenset({"diffuse", "plastic"})
+#: material types whose roughness is a traversable parameter (the GGX alpha)
+ROUGH_MATERIALS = frozenset({"rough_conductor"})
+#: per light type, the fields a loaded scene sets through ``mi.traverse`` (emitter values, an
+#: environment map's pixels and transform, the sun's direction): data, never a recompile. Not a
+#: sunsky's sun_scale and sky_scale: Mitsuba 3.9.1 holds them as scalars, literals in the kernel
+LIGHT_DATA_FIELDS = {
+    "point": frozenset({"position", "intensity", "temperature_k"}),
+    "spot": frozenset({"position", "look_at", "intensity", "temperature_k"}),
+    "directional": frozenset({"direction", "irradiance", "temperature_k"}),
+    "constant": frozenset({"radiance", "temperature_k"}),
+    "envmap": frozenset({"file", "rotation_deg", "scale"}),
+    "sunsky": frozenset({"sun_direction", "turbidity", "albedo"}),
+}
 
 
 def needs_time(camera: CameraModel, exposure_s: float, line_time_s: float, moving: bool) -> bool:

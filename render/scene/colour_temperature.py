@@ -4,7 +4,7 @@ The renderer's RGB is linear sRGB (ITU-R BT.709 primaries, D65 white):
 Mitsuba's RGB variants multiply these three numbers, and the image
 pipeline develops them as such (:mod:`render.isp.encode`). A blackbody of
 ``T`` kelvin (Planck's law, ``colour.sd_blackbody``) is integrated against
-the CIE 1931 2-degree observer (``colour.sd_to_XYZ``, 360-830 nm in 1 nm
+the CIE 1931 2-degree observer (``colour.sd_to_XYZ``, 360-780 nm in 1 nm
 steps) and converted to linear sRGB without chromatic adaptation
 (``colour.XYZ_to_RGB``), so the light keeps its own chromaticity: 6500 K
 is not exactly the sRGB white (D65 lies off the Planckian locus), 2700 K is
@@ -29,7 +29,7 @@ SRGB_LUMINANCE = (0.2126, 0.7152, 0.0722)
 def _unit_rgb(temperature_k: float) -> tuple[float, float, float]:
     import colour
 
-    shape = colour.SpectralShape(360, 830, 1)
+    shape = colour.SpectralShape(360, 780, 1)  # the observer's own range (sd_to_XYZ aligns to it)
     with np.errstate(divide="ignore", over="ignore"):  # exp overflows to inf in the far blue of a cold body: radiance 0
         sd = colour.sd_blackbody(temperature_k, shape)
     xyz = colour.sd_to_XYZ(sd, method="Integration")

@@ -101,7 +101,7 @@ def apply_light_overrides(raw: dict, lights: dict, environment: dict, base: Path
     raw : dict
         A copy with the overrides applied (files resolved against ``base``).
     touched : dict
-        ``{light index: key prefix}`` (``scene.lights.<name>`` or ``scene.environment``).
+        ``{light index: {field: key prefix}}`` (``scene.lights.<name>`` or ``scene.environment``).
     problems : list of str
         ``(key, message)`` pairs: names that match no light, an environment the scene lacks.
     """
@@ -114,7 +114,7 @@ def apply_light_overrides(raw: dict, lights: dict, environment: dict, base: Path
         if base is not None and isinstance(fields.get("file"), str) and fields["file"] and "\x00" not in fields["file"]:
             fields["file"] = _resolve(base, fields["file"])
         entries[index] = _merge(entries[index], fields)
-        touched[index] = prefix
+        touched.setdefault(index, {}).update({field: prefix for field in fields})
 
     for name, fields in lights.items():
         index = next((i for i, light in enumerate(entries) if isinstance(light, dict) and light.get("name", f"light_{i + 1}") == name), None)
@@ -131,11 +131,13 @@ def apply_light_overrides(raw: dict, lights: dict, environment: dict, base: Path
     return raw, touched, problems
 
 
-def _override_key(key: str, touched: dict[int, str], lights: dict[int, str] | None = None) -> str:
+def _override_key(key: str, touched: dict[int, str], lights: dict[int, dict] | None = None) -> str:
     """``objects[3].radius`` -> ``scene.objects.<name of object 3>.radius`` (``lights[1].file`` -> ``scene.lights.<name>.file``)."""
     m = re.match(r"lights\[(\d+)\]", key)
     if m and lights and int(m.group(1)) in lights:
-        return join_key(lights[int(m.group(1))], key[m.end():].lstrip("."))
+        fields, rest = lights[int(m.group(1))], key[m.end():].lstrip(".")
+        prefix = fields.get(rest.split(".", 1)[0], next(iter(fields.values())))
+        return join_key(prefix, rest)
     m = re.match(r"objects\[(\d+)\]", key)
     if m and int(m.group(1)) in touched:
         return join_key(f"scene.objects.{key_part(touched[int(m.group(1))])}", key[m.end():].lstrip("."))
@@ -229,8 +231,8 @@ def load_scene(path: str | Path, overrides: dict | None = None, overrides_file: 
             tex.file = check(tex.file, where, f"{key}.color.file")
     for i, light in enumerate(scene.lights):
         if light.file is not None:
-            given = i in touched_lights and "file" in (environment if touched_lights[i] == "scene.environment" else lights[light.name])
-            light.file = check(light.file, *((source, f"{touched_lights[i]}.file") if given else (path, f"lights[{i}].file")))
+            given = touched_lights.get(i, {}).get("file")
+            light.file = check(light.file, *((source, f"{given}.file") if given else (path, f"lights[{i}].file")))
     if problems:
         raise (SceneError if all(p.startswith(f"{path}: ") for p in problems) else ConfigError)(problems)
     return scene

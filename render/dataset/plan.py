@@ -107,8 +107,8 @@ class DatasetPlan:
     kernels: tuple
     cameras: tuple
     varying_objects: tuple
+    varying_lights: tuple
     fingerprint: str
-    varying_lights: tuple = ()
 
     def values(self, index: int) -> dict:
         """Dotted key -> sampled value of frame ``index`` (a view's pose: its first try, :mod:`render.dataset.views`)."""

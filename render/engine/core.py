@@ -17,7 +17,7 @@ import numpy as np
 from ..camera.model import CameraModel
 from ..errors import EngineError, SceneError
 from . import slices
-from .kernel import RECOLOURABLE_MATERIALS, ROUGH_MATERIALS, KernelSpec
+from .kernel import COLOUR_KEYS, RECOLOURABLE_MATERIALS, SCALAR_MATERIAL_PARAMETERS, KernelSpec
 from .setup import start
 from .tiles import tile_seed
 
@@ -222,7 +222,7 @@ class Engine:
             Instance id -> the object's new description (our scene format)
             and its resolved material. Applied: the transform (``position``,
             ``rotation_deg``, ``scale``), the area emitter's radiance and the
-            RGB colour of a diffuse or plastic material. Mesh shapes (boxes,
+            RGB colour of a diffuse, plastic or principled material. Mesh shapes (boxes,
             .obj, .ply) hold world-space vertices: they are re-posed from
             their load-time pose by ``M_new M_load^-1`` (normals by its
             inverse transpose). The caller has checked that nothing else
@@ -230,7 +230,7 @@ class Engine:
         """
         import drjit as dr
 
-        from .scene_builder import object_to_world, shape_key
+        from .scene_builder import bsdf_parameter, colour_parameter, object_to_world, shape_key
 
         mi = self.mi
         if self._object_params is None:
@@ -245,15 +245,16 @@ class Engine:
                 self._pose_mesh(params, key, iid, matrix @ np.linalg.inv(object_to_world(self._loaded_scene.objects[iid - 1])))
             if obj.emitter is not None:
                 params[f"{key}.emitter.radiance.value"] = mi.Color3f(*obj.emitter.radiance)
-            inner = "brdf_0." if material.two_sided else ""
-            if material.type in RECOLOURABLE_MATERIALS:
-                name = "reflectance" if material.type == "diffuse" else "diffuse_reflectance"
-                if isinstance(material.color, list):
-                    params[f"{key}.bsdf.{inner}{name}.value"] = mi.Color3f(*material.color)
-                elif getattr(material.color, "type", None) == "image":
-                    params[f"{key}.bsdf.{inner}{name}.data"] = self._image(material.color)
-            if material.type in ROUGH_MATERIALS:
-                params[f"{key}.bsdf.{inner}alpha.value"] = dr.opaque(mi.Float, float(material.roughness))
+            colour = getattr(material, COLOUR_KEYS.get(material.type, "color"))
+            if isinstance(colour, list) and material.type in RECOLOURABLE_MATERIALS:
+                params[f"{key}.bsdf.{colour_parameter(material)}"] = mi.Color3f(*colour)
+            elif getattr(colour, "type", None) == "image" and material.type in ("diffuse", "plastic"):
+                params[f"{key}.bsdf.{colour_parameter(material, 'data')}"] = self._image(colour)
+            for field, name in SCALAR_MATERIAL_PARAMETERS.get(material.type, {}).items():
+                value = material.ggx_alpha if material.type == "rough_conductor" else getattr(material, field)
+                parameter = f"{key}.bsdf.{bsdf_parameter(material, name)}"
+                if isinstance(value, float) and parameter in params:  # a Python float would be a literal: a new kernel
+                    params[parameter] = dr.opaque(mi.Float, value)
         params.update()
 
     def _image(self, where):

@@ -40,9 +40,12 @@ COMPILED_KEYS = {
 POSE_FIELDS = frozenset({"position", "rotation_deg", "scale"})
 #: material types whose RGB colour is a traversable parameter (with the area
 #: emitter's radiance, the only other per-object data)
-RECOLOURABLE_MATERIALS = frozenset({"diffuse", "plastic"})
-#: material types whose roughness is a traversable parameter (the GGX alpha)
-ROUGH_MATERIALS = frozenset({"rough_conductor"})
+RECOLOURABLE_MATERIALS = frozenset({"diffuse", "plastic", "principled"})
+#: the scene-format key of each recolourable material's RGB colour
+COLOUR_KEYS = {"diffuse": "color", "plastic": "color", "principled": "base_color"}
+#: per material type, its scalar fields that are traversable parameters (scene-format field -> Mitsuba's name):
+#: a rough conductor's GGX alpha, a principled material's roughness and metallic (when constants, not images)
+SCALAR_MATERIAL_PARAMETERS = {"rough_conductor": {"roughness": "alpha"}, "principled": {"roughness": "roughness", "metallic": "metallic"}}
 #: per light type, the fields a loaded scene sets through ``mi.traverse`` (emitter values, an
 #: environment map's pixels and transform, the sun's direction): data, never a recompile. Not a
 #: sunsky's sun_scale and sky_scale: Mitsuba 3.9.1 holds them as scalars, literals in the kernel

@@ -1,4 +1,4 @@
-"""A small scene for the randomiser tests: a floor, a ball, a metal box, a textured poster, three lights, two envmaps, two textures.
+"""A small scene for the randomiser tests: a floor, a ball, a metal box, a textured poster, a principled vase, three lights, two envmaps, two textures.
 
 Everything is written into a test's folder (the envmaps as 16 x 32 EXRs, the
 textures as 8 x 8 PNGs), with a dataset config that varies every randomiser
@@ -38,6 +38,14 @@ shape = "rectangle"
 size = [1.0, 1.0]
 position = [0.0, 0.8, -1.5]
 material = { type = "diffuse", color = { type = "image", file = "tex/a.png" } }
+[[objects]]
+name = "vase"
+shape = "cylinder"
+radius = 0.15
+length = 0.5
+position = [-0.7, 0.0, -0.3]
+rotation_deg = [-90.0, 0.0, 0.0]
+material = { type = "principled", base_color = [0.7, 0.6, 0.2], metallic = 0.5, roughness = 0.4 }
 [[lights]]
 name = "key"
 type = "point"
@@ -82,6 +90,9 @@ frames = {frames}
 "scene.objects.ball.material.color" = {{ hsv = {{ hue_deg = [0.0, 360.0], saturation = [0.5, 1.0], value = [0.3, 0.9] }} }}
 "scene.objects.metal.material.roughness" = {{ uniform = [0.05, 0.6] }}
 "scene.objects.poster.material.color.file" = {{ files = "tex/*.png" }}
+"scene.objects.vase.material.base_color" = {{ hsv = {{ value = [0.4, 0.9] }} }}
+"scene.objects.vase.material.metallic" = {{ uniform = [0.0, 1.0] }}
+"scene.objects.vase.material.roughness" = {{ uniform = [0.1, 0.9] }}
 {extra}
 """
 

@@ -96,6 +96,8 @@ def test_scalar_draws_cover_their_range(draws):
     bound = ks_bound(DRAWS)
     assert ks_uniform([d["scene.lights.key.temperature_k"] for d in draws], 2500.0, 8000.0) < bound
     assert ks_uniform([d["scene.objects.metal.material.roughness"] for d in draws], 0.05, 0.6) < bound
+    assert ks_uniform([d["scene.objects.vase.material.metallic"] for d in draws], 0.0, 1.0) < bound
+    assert ks_uniform([d["scene.objects.vase.material.roughness"] for d in draws], 0.1, 0.9) < bound
     assert ks_uniform([d["scene.environment.rotation_deg"] for d in draws], 0.0, 360.0) < bound
     assert ks_uniform(np.log([d["scene.environment.scale"] for d in draws]), math.log(0.5), math.log(2.0)) < bound
     intensity = np.array([d["scene.lights.key.intensity"] for d in draws])
@@ -142,17 +144,19 @@ def test_a_reset_scene_renders_what_a_fresh_load_renders(plan, folder):
         fresh = engine(loaded)
         counts = fresh.pass_counts(loaded.cfg.render.spp)
         ref = fresh.radiance(counts, FrameSeeds(plan.seed, index).mitsuba(len(counts)))
-        # the same scene, the same samples: equal to float32 rounding. A transform reaches float32 by another path
-        # (a float64 matrix rounded once, against Mitsuba's float32 chain at load): a few ulps (6e-8 each) that the
-        # path's products carry to ~2e-5 at a pixel's edge
-        np.testing.assert_allclose(images[index], ref, rtol=1e-4, atol=1e-6)
+        # the same scene, the same samples: equal to float32 rounding. Values updated in place reach float32 by
+        # another path than a load's (a float64 matrix rounded once against Mitsuba's float32 chain; the principled
+        # BSDF's derived terms): measured, a transform's few ulps carry to 2e-5 at a pixel's edge, and up to 15 of the
+        # 9216 values (0.16 %) on the principled vase differ by up to 5.5e-4, so: 99 % within 1e-4, all within 1e-3
+        rel = np.abs(images[index] - ref) / np.maximum(np.abs(ref), 1e-2)
+        assert np.mean(rel > 1e-4) < 1e-2 and rel.max() < 1e-3, (index, np.mean(rel > 1e-4), rel.max())
         other = 1 if index == 0 else 2
         assert np.abs(images[other] - ref).max() > 1e-2  # negative control: another frame's randomisation is visible
 
 
 def test_no_kernel_after_the_first_frame(folder):
     plan = plan_dataset(write_dataset(folder / "kernels", frames=4, seed=1))
-    assert plan.varying_lights == (0, 1, 2) and set(plan.varying_objects) == {2, 3, 4}
+    assert plan.varying_lights == (0, 1, 2) and set(plan.varying_objects) == {2, 3, 4, 5}
     worker._state = None
     dr.set_flag(dr.JitFlag.KernelHistory, True)
     try:

@@ -239,7 +239,8 @@ def validate_frame(path: Path, raw: dict, values: Optional[dict] = None, in_rig:
         lines.append(f"{path}: scene.file: {scene_problem} '{scene_path}'")
     elif not is_xml:
         try:
-            scene = load_scene(scene_path, cfg.scene.objects, overrides_file=path, lights=cfg.scene.lights, environment=cfg.scene.environment)
+            scene = load_scene(scene_path, cfg.scene.objects, overrides_file=path, lights=cfg.scene.lights, environment=cfg.scene.environment,
+                               lights_on=cfg.scene.lights_on)
         except InputError as e:
             lines.extend(e.lines)
     elif xml is None:
@@ -248,8 +249,8 @@ def validate_frame(path: Path, raw: dict, values: Optional[dict] = None, in_rig:
         depth_problem = max_depth_problem(xml, "max_depth" in cfg.render.model_fields_set)
         if depth_problem:
             lines.append(f"{path}: render.max_depth: {depth_problem}")
-    for table in ("objects", "lights", "environment"):
-        if is_xml and not scene_problem and getattr(cfg.scene, table):
+    for table in ("objects", "lights", "environment", "lights_on"):
+        if is_xml and not scene_problem and getattr(cfg.scene, table) not in (None, {}):
             lines.append(f"{path}: scene.{table}: overrides need a scene in our TOML format, not Mitsuba XML")
     if camera is not None:
         try:

@@ -75,6 +75,10 @@ def draw(spec: Vary, rng: np.random.Generator) -> Any:
         return cap_point(spec.sphere_cap, rng)
     if kind == "hsv":
         return hsv_colour(spec.hsv, rng)
+    if kind == "subset":
+        lo, hi = spec.subset.counts
+        picked = rng.choice(len(spec.subset.of), size=int(rng.integers(lo, hi + 1)), replace=False)
+        return [copy.deepcopy(spec.subset.of[i]) for i in sorted(int(i) for i in picked)]
     if kind == "choice":
         return copy.deepcopy(spec.choice[int(rng.integers(len(spec.choice)))])
     if kind == "orbit":

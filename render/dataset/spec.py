@@ -31,6 +31,10 @@ Every key of ``vary`` and ``sweep`` is a dotted config key (quoted in TOML,
     values, Python's :func:`colorsys.hsv_to_rgb`) is uniform in the given
     ranges; each a number or ``[lo, hi]``; the hue wraps at 360 degrees
     (``[-30, 30]`` is the reds).
+``subset = { of = [a, b, ...], count = [lo, hi] }``
+    A list of ``k`` different items of ``of`` (in ``of``'s order), ``k``
+    uniform on the integers ``lo..hi`` (or fixed), every ``k``-subset
+    equally likely: ``scene.lights_on``, the lights that shine.
 ``files = "glob"``
     One of the files the glob matches (relative to the config's folder,
     sorted, equally likely): an image texture's or an envmap's ``file``.
@@ -129,6 +133,22 @@ class HSV(Strict):
         return self
 
 
+class Subset(Strict):
+    of: Annotated[list[Any], Field(min_length=1)]
+    count: Union[Annotated[int, Field(ge=0)], Annotated[list[Annotated[int, Field(ge=0)]], Field(min_length=2, max_length=2)]]
+
+    @property
+    def counts(self) -> tuple[int, int]:
+        return (self.count, self.count) if isinstance(self.count, int) else tuple(self.count)
+
+    @model_validator(mode="after")
+    def _ranges(self):
+        lo, hi = self.counts
+        if not lo <= hi <= len(self.of):
+            raise ValueError(f"count must be lo <= hi <= {len(self.of)} (the items of of; got {self.count})")
+        return self
+
+
 class ObjectView(Strict):
     """``camera.look_at = { object = ... }``: camera poses that see an object, checked on its rendered masks.
 
@@ -176,7 +196,7 @@ class ObjectView(Strict):
         return self
 
 
-DISTRIBUTIONS = ("uniform", "log_uniform", "normal", "choice", "orbit", "sphere_cap", "hsv", "files")
+DISTRIBUTIONS = ("uniform", "log_uniform", "normal", "choice", "orbit", "sphere_cap", "hsv", "subset", "files")
 #: the keys an orbit may place (it also sets the matching look_at)
 ORBIT_KEYS = ("camera.position", "rig.position")
 
@@ -191,6 +211,7 @@ class Vary(Strict):
     orbit: Optional[Orbit] = None
     sphere_cap: Optional[SphereCap] = None
     hsv: Optional[HSV] = None
+    subset: Optional[Subset] = None
     files: Optional[Annotated[str, Field(min_length=1)]] = None
 
     @property

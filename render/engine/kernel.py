@@ -50,10 +50,10 @@ SCALAR_MATERIAL_PARAMETERS = {"rough_conductor": {"roughness": "alpha"}, "princi
 #: environment map's pixels and transform, the sun's direction): data, never a recompile. Not a
 #: sunsky's sun_scale and sky_scale: Mitsuba 3.9.1 holds them as scalars, literals in the kernel
 LIGHT_DATA_FIELDS = {
-    "point": frozenset({"position", "intensity", "temperature_k"}),
-    "spot": frozenset({"position", "look_at", "intensity", "temperature_k"}),
-    "directional": frozenset({"direction", "irradiance", "temperature_k"}),
-    "constant": frozenset({"radiance", "temperature_k"}),
+    "point": frozenset({"position", "intensity", "temperature_k", "on"}),
+    "spot": frozenset({"position", "look_at", "intensity", "temperature_k", "on"}),
+    "directional": frozenset({"direction", "irradiance", "temperature_k", "on"}),
+    "constant": frozenset({"radiance", "temperature_k", "on"}),
     "envmap": frozenset({"file", "rotation_deg", "scale"}),
     "sunsky": frozenset({"sun_direction", "turbidity", "albedo"}),
 }

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, Optional
 
 from ..validation import FileName, Strict
 
@@ -17,3 +17,6 @@ class SceneCfg(Strict):
     lights: dict[str, dict[str, Any]] = {}
     #: ``[scene.environment]``: fields of the scene's one ``envmap`` or ``sunsky`` light, whatever its name.
     environment: dict[str, Any] = {}
+    #: the names of the point, spot, directional and constant lights that shine; the others of those types are
+    #: off (``on = false``). Default: each light as its scene file says.
+    lights_on: Optional[list[str]] = None

@@ -404,6 +404,7 @@ class Light(Strict):
     (point, spot, directional, constant) colours the light as a blackbody of
     that temperature: its RGB becomes the blackbody's linear sRGB with the
     luminance of the RGB given (:func:`render.scene.colour_temperature.blackbody_rgb`).
+    ``on = false`` (the same types) switches the light off: it emits nothing.
 
     ``sunsky`` is Mitsuba's Hosek-Wilkie sun and sky, world +y up, north
     -z, east +x: the sun at ``sun_direction`` (the world direction towards
@@ -441,10 +442,13 @@ class Light(Strict):
     sun_scale: NonNegFloat = 1.0
     sky_scale: NonNegFloat = 1.0
     temperature_k: Optional[Annotated[float, Field(ge=TEMPERATURE_RANGE_K[0], le=TEMPERATURE_RANGE_K[1])]] = None
+    on: bool = True
 
     def rgb(self) -> list[float]:
-        """The RGB the renderer gets: ``intensity``, ``irradiance`` or ``radiance``, coloured by ``temperature_k`` if set."""
+        """The RGB the renderer gets: ``intensity``, ``irradiance`` or ``radiance``, coloured by ``temperature_k`` if set, 0 when off."""
         rgb = getattr(self, LIGHT_COLOUR_FIELDS[self.type])
+        if not self.on:
+            return [0.0, 0.0, 0.0]
         return rgb if self.temperature_k is None else blackbody_rgb(self.temperature_k, luminance_of(rgb))
 
     @model_validator(mode="after")
@@ -466,6 +470,8 @@ class Light(Strict):
                     raise KeyedError(f, f"only a sunsky light takes it, not a {self.type} light")
         if self.temperature_k is not None and self.type not in LIGHT_COLOUR_FIELDS:
             raise KeyedError("temperature_k", f"colours a point, spot, directional or constant light, not a {self.type} light")
+        if not self.on and self.type not in LIGHT_COLOUR_FIELDS:
+            raise KeyedError("on", f"switches a point, spot, directional or constant light off, not a {self.type} light")
         if self.type != "envmap" and "rotation_deg" in self.model_fields_set:
             raise KeyedError("rotation_deg", f"only an envmap light takes it, not a {self.type} light")
         if self.type == "sunsky":

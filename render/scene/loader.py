@@ -94,8 +94,13 @@ def apply_overrides(raw: dict, overrides: dict, base: Path | None = None) -> tup
 ENVIRONMENT_TYPES = ("envmap", "sunsky")
 
 
-def apply_light_overrides(raw: dict, lights: dict, environment: dict, base: Path | None = None) -> tuple[dict, dict[int, str], list[str]]:
-    """Apply ``{light_name: {field: value}}`` and the environment's fields to the raw scene dict.
+#: light types that ``on`` (and ``scene.lights_on``) switches
+SWITCHED_TYPES = ("point", "spot", "directional", "constant")
+
+
+def apply_light_overrides(raw: dict, lights: dict, environment: dict, base: Path | None = None,
+                          lights_on: list[str] | None = None) -> tuple[dict, dict[int, str], list[str]]:
+    """Apply ``{light_name: {field: value}}``, the environment's fields and ``lights_on`` to the raw scene dict.
 
     Returns
     -------
@@ -129,6 +134,16 @@ def apply_light_overrides(raw: dict, lights: dict, environment: dict, base: Path
             problems.append(("scene.environment", f"the scene has {len(found)} envmap or sunsky lights, not one"))
         else:
             apply(found[0], environment, "scene.environment")
+    if lights_on is not None:
+        names = {light.get("name", f"light_{i + 1}"): light for i, light in enumerate(entries) if isinstance(light, dict)}
+        for name in lights_on:
+            if name not in names:
+                problems.append(("scene.lights_on", f"no light named {name!r}"))
+            elif names[name].get("type") not in SWITCHED_TYPES:
+                problems.append(("scene.lights_on", f"{name!r} is a {names[name].get('type')} light: only point, spot, directional and constant lights switch"))
+        for i, light in enumerate(entries):
+            if isinstance(light, dict) and light.get("type") in SWITCHED_TYPES:
+                apply(i, {"on": light.get("name", f"light_{i + 1}") in lights_on}, "scene.lights_on")
     return raw, touched, problems
 
 
@@ -146,7 +161,7 @@ def _override_key(key: str, touched: dict[int, str], lights: dict[int, dict] | N
 
 
 def load_scene(path: str | Path, overrides: dict | None = None, overrides_file: str | Path | None = None,
-               lights: dict | None = None, environment: dict | None = None) -> Scene:
+               lights: dict | None = None, environment: dict | None = None, lights_on: list[str] | None = None) -> Scene:
     """Load ``path`` (our TOML format) into a validated :class:`Scene`.
 
     Relative file names inside (meshes, textures, environment maps) are
@@ -164,6 +179,8 @@ def load_scene(path: str | Path, overrides: dict | None = None, overrides_file: 
     lights, environment : dict, optional
         ``{light_name: {field: value}}`` from ``[scene.lights]`` and the
         fields of ``[scene.environment]`` (the one envmap or sunsky light).
+    lights_on : list of str, optional
+        ``scene.lights_on``: the switched lights that shine (the others are off).
 
     Raises
     ------
@@ -184,11 +201,11 @@ def load_scene(path: str | Path, overrides: dict | None = None, overrides_file: 
         raise SceneError(validation_lines(path, e))
     touched, touched_lights = {}, {}
     source = Path(overrides_file) if overrides_file is not None else path
-    if overrides or lights or environment:
+    if overrides or lights or environment or lights_on is not None:
         raw, touched, missing = apply_overrides(raw, overrides or {}, source.parent)
         if missing:
             raise ConfigError([f"{source}: scene.objects.{key_part(name)}: no object of that name in {path}" for name in missing])
-        raw, touched_lights, unmatched = apply_light_overrides(raw, lights or {}, environment or {}, source.parent)
+        raw, touched_lights, unmatched = apply_light_overrides(raw, lights or {}, environment or {}, source.parent, lights_on)
         if unmatched:
             raise ConfigError([f"{source}: {key}: {message} in {path}" for key, message in unmatched])
         try:

@@ -83,6 +83,7 @@ frames = {frames}
 "scene.lights.key.position" = {{ sphere_cap = {{ centre = [0.0, 0.0, 0.0], radius_m = [2.5, 3.5], polar_max_deg = 60.0 }} }}
 "scene.lights.key.temperature_k" = {{ uniform = [2500.0, 8000.0] }}
 "scene.lights.key.intensity" = {{ uniform = [[5.0, 5.0, 5.0], [20.0, 20.0, 20.0]] }}
+"scene.lights_on" = {{ subset = {{ of = ["key", "spot"], count = [1, 2] }} }}
 "scene.lights.spot.position" = {{ sphere_cap = {{ centre = [0.0, 0.0, 0.0], radius_m = 3.0, polar_max_deg = 45.0 }} }}
 "scene.environment.file" = {{ files = "env/*.exr" }}
 "scene.environment.rotation_deg" = {{ uniform = [0.0, 360.0] }}

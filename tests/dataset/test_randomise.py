@@ -124,6 +124,18 @@ def test_file_choices_are_equally_likely(draws, folder):
         assert statistic < chi2.ppf(1 - ALPHA, len(names) - 1), counts
 
 
+def test_light_subsets_are_equally_likely(draws):
+    """``subset = { of = ["key", "spot"], count = [1, 2] }``: k uniform on 1..2, then every k-subset alike: 1/4, 1/4, 1/2."""
+    from scipy.stats import chi2
+
+    seen = [tuple(d["scene.lights_on"]) for d in draws]
+    outcomes = {("key",): 0.25, ("spot",): 0.25, ("key", "spot"): 0.5}
+    assert set(seen) == set(outcomes)
+    counts = np.array([seen.count(o) for o in outcomes])
+    expected = DRAWS * np.array(list(outcomes.values()))
+    assert float(((counts - expected) ** 2 / expected).sum()) < chi2.ppf(1 - ALPHA, len(outcomes) - 1), counts
+
+
 def _frame_radiance(out, index):
     exr = read_exr(out / "frames" / f"{index:06d}.exr")
     return np.stack([exr["R"], exr["G"], exr["B"]], axis=-1)
@@ -236,8 +248,10 @@ def test_colour_temperature_gives_the_planckian_chromaticity(folder):
 @pytest.mark.parametrize("key, value, message", [
     ("scene.lights.sky.temperature_k", "{ uniform = [3000.0, 5000.0] }", ["scene.lights.sky.temperature_k: colours a point, spot, directional or constant light"]),
     ("scene.lights.nope.position", "{ uniform = [[0.0, 1.0, 0.0], [1.0, 2.0, 1.0]] }", ["scene.lights.nope: no light of that name"]),
-    ("scene.lights.spot.cutoff_deg", "{ uniform = [10.0, 30.0] }", ["scene.lights.spot.cutoff_de", "without reloading the scene (a spot light can change intensity, look_at, position"]),
+    ("scene.lights.spot.cutoff_deg", "{ uniform = [10.0, 30.0] }", ["scene.lights.spot.cutoff_de", "(a spot light can change intensity, look_at, on, position"]),
     ("scene.lights.sky.file", '{ files = "nothing/*.exr" }', ["dataset.vary.\"scene.lights.sky.file\".files: 'nothing/*.exr' matches no file"]),
+    ("scene.lights.sky.on", "{ choice = [false] }", ["switches a point, spot, directional or constant light off, not a envmap light"]),
+    ("scene.lights_off", '{ choice = [["key"]] }', ["scene.lights_off: unknown key"]),
 ])
 def test_bad_randomiser_keys_are_refused(folder, key, value, message):
     root = folder / f"bad_{key.replace('.', '_')}"

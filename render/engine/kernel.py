@@ -43,6 +43,20 @@ POSE_FIELDS = frozenset({"position", "rotation_deg", "scale"})
 RECOLOURABLE_MATERIALS = frozenset({"diffuse", "plastic", "principled"})
 #: the scene-format key of each recolourable material's RGB colour
 COLOUR_KEYS = {"diffuse": "color", "plastic": "color", "principled": "base_color"}
+#: per material type, its scalar fields that are traversable parameters (scene-format field -> Mitsuba's name):
+#: a rough conductor's GGX alpha, a principled material's roughness and metallic (when constants, not images)
+SCALAR_MATERIAL_PARAMETERS = {"rough_conductor": {"roughness": "alpha"}, "principled": {"roughness": "roughness", "metallic": "metallic"}}
+#: per light type, the fields a loaded scene sets through ``mi.traverse`` (emitter values, an
+#: environment map's pixels and transform, the sun's direction): data, never a recompile. Not a
+#: sunsky's sun_scale and sky_scale: Mitsuba 3.9.1 holds them as scalars, literals in the kernel
+LIGHT_DATA_FIELDS = {
+    "point": frozenset({"position", "intensity", "temperature_k", "on"}),
+    "spot": frozenset({"position", "look_at", "intensity", "temperature_k", "on"}),
+    "directional": frozenset({"direction", "irradiance", "temperature_k", "on"}),
+    "constant": frozenset({"radiance", "temperature_k", "on"}),
+    "envmap": frozenset({"file", "rotation_deg", "scale"}),
+    "sunsky": frozenset({"sun_direction", "turbidity", "albedo"}),
+}
 
 
 def needs_time(camera: CameraModel, exposure_s: float, line_time_s: float, moving: bool) -> bool:

@@ -53,6 +53,8 @@ ACCEPTED = {
     "emitter radiance": {"lamp": {"emitter": {"radiance": [1.0, 2.0, 3.0]}}},
     "diffuse colour": {"crate": {"material": {"type": "diffuse", "color": [0.1, 0.8, 0.2]}}},
     "principled base colour": {"vase": {"material": {"type": "principled", "base_color": [0.1, 0.4, 0.7], "opacity": 0.8, "two_sided": True}}},
+    "principled roughness": {"vase": {"material": {"type": "principled", "base_color": [0.6, 0.3, 0.1], "opacity": 0.8, "two_sided": True,
+                                                   "roughness": 0.2}}},
 }
 
 

@@ -88,7 +88,9 @@ def test_render_imports_only_what_the_runtime_install_holds():
     project = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
     installed = _installed()
     runtime = _closure(project["dependencies"], _dropped(), installed)
-    extras = _closure([r for reqs in project["optional-dependencies"].values() for r in reqs], set(), installed) - runtime
+    # the extras `make test` installs (not `assets`, which only tools/make_assets.py needs)
+    suite = re.search(r"-e '\.\[([a-z,]+)\]'", (ROOT / "Makefile").read_text()).group(1).split(",")
+    extras = _closure([r for name in suite for r in project["optional-dependencies"][name]], set(), installed) - runtime
     providers = _providers(installed)
     problems = []
     for module, sites in _imports().items():

@@ -220,8 +220,13 @@ def _ply_binary(body: bytes, elements, n_vertex: int, order: str) -> Optional[st
 
 
 # ---------------------------------------------------------------- OBJ
-def obj_problem(path: Path) -> Optional[str]:
-    """Check a Wavefront OBJ mesh: text, vertices, faces and their indices."""
+def obj_problem(path: Path, relative_indices: bool = False) -> Optional[str]:
+    """Check a Wavefront OBJ mesh: text, vertices, faces and their indices.
+
+    ``relative_indices``: accept negative (relative) indices, as the OBJ
+    specification does (``shape = "asset"`` reads the file itself;
+    Mitsuba's reader, behind ``shape = "mesh"``, does not take them).
+    """
     data = path.read_bytes()
     if b"\x00" in data[:1 << 16]:
         return "not a text OBJ file (binary data)"
@@ -263,9 +268,11 @@ def obj_problem(path: Path) -> Optional[str]:
                         i = int(part)
                     except ValueError:
                         return f"line {n}: bad face vertex '{corner}'"
-                    if i < 0:  # Mitsuba's OBJ reader takes neither relative indices nor forward references
+                    if i < 0 and not relative_indices:  # Mitsuba's OBJ reader takes neither relative indices nor forward references
                         return f"line {n}: face vertex '{corner}': negative (relative) indices are not supported"
-                    if i == 0 or i > counts[what]:
+                    if i < 0 and -i <= counts[what]:
+                        continue
+                    if i <= 0 or i > counts[what]:
                         return f"line {n}: face vertex '{corner}' refers to {what} {i}, but only {counts[what]} are defined before it"
             faces += 1
     if counts["v"] == 0:
@@ -343,8 +350,11 @@ def scene_problems(scene, overrides: Optional[dict] = None, config: Optional[str
             return config, f"scene.objects.{obj.name}"
         return path, f"objects[{index}]"
 
+    lines = []
     for i, obj in enumerate(scene.objects):
-        if getattr(obj, "file", None):
+        if getattr(obj, "shape", None) == "asset":
+            lines += _asset_lines(obj, *origin(obj, i, "file"), origin(obj, i, "units"), origin(obj, i, "node"))
+        elif getattr(obj, "file", None):
             where, prefix = origin(obj, i, "file")
             items.append((where, f"{prefix}.file", obj.file))
         material = getattr(obj, "material", None)
@@ -360,9 +370,34 @@ def scene_problems(scene, overrides: Optional[dict] = None, config: Optional[str
     for i, light in enumerate(scene.lights):
         if getattr(light, "file", None):
             items.append((path, f"lights[{i}].file", light.file))
-    lines = []
     for where, key, file in items:
         problem = asset_problem(file)
         if problem:
             lines.append(f"{where}: {key}: {problem} '{file}'")
     return lines
+
+
+def _asset_lines(obj, where, prefix: str, units_origin: tuple, node_origin: tuple) -> list[str]:
+    """The one line of an asset file that does not read (:func:`render.scene.asset_import.read_asset`).
+
+    ``<file>: objects[i].file: '<asset>': <problem>``; a problem with the
+    units (a glTF file is metres) names ``objects[i].units`` instead, a
+    ``node`` the file does not have ``objects[i].node``.
+    """
+    from .asset_data import AssetError
+    from .asset_import import asset_problem as read_problem
+    from .asset_nodes import object_asset
+
+    problem = read_problem(obj.file, obj.units)
+    if problem is None and obj.node is not None:
+        try:
+            object_asset(obj.file, obj.units, obj.node)
+        except AssetError as e:
+            node_where, node_prefix = node_origin
+            return [f"{node_where}: {node_prefix}.node: '{obj.file}': {e}"]
+    if problem is None:
+        return []
+    if problem.startswith("units: "):
+        where, prefix = units_origin
+        return [f"{where}: {prefix}.units: '{obj.file}': {problem[len('units: '):]}"]
+    return [f"{where}: {prefix}.file: '{obj.file}': {problem}"]

@@ -56,6 +56,7 @@ from pydantic import Field, model_validator
 from ..errors import KeyedError
 from ..validation import FileName, NonNegFloat, PositiveFloat, Strict, Vec3, typed_union
 from .boards import ARUCO_DICTIONARIES, charuco_marker_count, layout, nearest_circle_distance
+from .colour_temperature import TEMPERATURE_RANGE_K, blackbody_rgb, luminance_of
 from .sun import sun_vector
 
 RGB = Annotated[list[NonNegFloat], Field(min_length=3, max_length=3)]
@@ -103,12 +104,39 @@ class Checkerboard(Strict):
 
 
 class ImageTexture(Strict):
-    """An image file (PNG, JPEG, EXR) mapped over the shape's uv square."""
+    """An image file (PNG, JPEG, EXR) mapped over the shape's uv square.
+
+    ``encoding``: "srgb" for images that store sRGB-encoded values, "linear"
+    for raw values; by default sRGB for a colour, linear for a scalar
+    (:mod:`render.scene.textures`). ``channel`` picks one channel of a
+    colour image for a scalar parameter (it makes no sense on a colour).
+    """
 
     type: Literal["image"]
     file: FileName
-    #: "srgb" for 8-bit images that store sRGB-encoded colour, "linear" for raw values
-    encoding: Literal["srgb", "linear"] = "srgb"
+    encoding: Optional[Literal["srgb", "linear"]] = None
+    channel: Optional[Literal["R", "G", "B", "A"]] = None
+
+
+class NormalMap(Strict):
+    """A tangent-space normal map (glTF convention), linear; ``scale`` multiplies x and y as glTF's ``normalTexture.scale``."""
+
+    file: FileName
+    scale: float = 1.0
+
+
+class BumpMap(Strict):
+    """A height map: the surface is displaced along its normal by ``scale`` metres per unit texel value (texels in [0, 1])."""
+
+    file: FileName
+    scale: float
+    channel: Optional[Literal["R", "G", "B", "A"]] = None
+
+    @model_validator(mode="after")
+    def _nonzero(self):
+        if self.scale == 0.0:
+            raise KeyedError("scale", "must not be 0 (a bump map of scale 0 does nothing)")
+        return self
 
 
 def _texture_kind(value):
@@ -118,6 +146,15 @@ def _texture_kind(value):
 
 Texture = typed_union({"array": RGB, "checkerboard": Checkerboard, "image": ImageTexture},
                       "[r, g, b] or a table with type = 'checkerboard' or 'image'", _texture_kind)
+Fraction = Annotated[float, Field(ge=0, le=1)]
+UnitRGB = Annotated[list[Fraction], Field(min_length=3, max_length=3)]
+#: a principled colour: [r, g, b] in [0, 1] or an image
+ColourValue = typed_union({"array": UnitRGB, "image": ImageTexture}, "[r, g, b] or a table with type = 'image'", _texture_kind)
+#: a principled scalar: a number in [0, 1] or (one channel of) an image
+ScalarValue = typed_union({"number": Fraction, "image": ImageTexture}, "a number in [0, 1] or a table with type = 'image'",
+                          lambda v: "number" if isinstance(v, (int, float)) and not isinstance(v, bool) else _texture_kind(v))
+#: the principled material's keys besides base_color (ScalarValue each); specular is a number
+PRINCIPLED_SCALARS = ("roughness", "metallic", "anisotropic", "spec_trans", "clearcoat", "sheen", "opacity")
 
 
 class Material(Strict):
@@ -125,21 +162,69 @@ class Material(Strict):
 
     ``diffuse`` (``color``), ``plastic`` (``color``, ``ior``), ``conductor`` and
     ``rough_conductor`` (``metal``: a Mitsuba conductor name such as "Au",
-    "Ag", "Cu", "Al"; ``roughness``: GGX alpha), ``dielectric`` (``ior``).
+    "Ag", "Cu", "Al"; ``roughness``: GGX alpha, default 0.1), ``dielectric``
+    (``ior``), ``principled`` (Mitsuba's principled BSDF: ``base_color``
+    and the :data:`PRINCIPLED_SCALARS`, each a constant or an image;
+    ``specular`` a number, or ``ior`` instead of it). Every type takes
+    ``normal_map`` and ``bump_map``.
     """
 
-    type: Literal["diffuse", "plastic", "conductor", "rough_conductor", "dielectric"] = "diffuse"
+    type: Literal["diffuse", "plastic", "conductor", "rough_conductor", "dielectric", "principled"] = "diffuse"
     color: Optional[Texture] = None
     ior: Annotated[float, Field(ge=1.0, le=4.0)] = 1.5
     metal: Literal[METALS] = "Al"
-    roughness: Annotated[float, Field(gt=0, le=1)] = 0.1
+    #: GGX alpha of a rough_conductor (a number in (0, 1], default 0.1); a principled material's
+    #: roughness (default 0.5), a number in [0, 1] or an image
+    roughness: Optional[ScalarValue] = None
     two_sided: bool = False
+    base_color: Optional[ColourValue] = None
+    metallic: Optional[ScalarValue] = None
+    specular: Optional[Fraction] = None
+    anisotropic: Optional[ScalarValue] = None
+    spec_trans: Optional[ScalarValue] = None
+    clearcoat: Optional[ScalarValue] = None
+    sheen: Optional[ScalarValue] = None
+    opacity: Optional[ScalarValue] = None
+    normal_map: Optional[NormalMap] = None
+    bump_map: Optional[BumpMap] = None
 
     @model_validator(mode="after")
     def _fields(self):
         if self.color is not None and self.type not in ("diffuse", "plastic"):
             raise KeyedError("color", f"applies to diffuse and plastic materials, not {self.type}")
+        if isinstance(self.color, ImageTexture) and self.color.channel is not None:
+            raise KeyedError("color.channel", "a colour takes all three channels of its image")
+        if self.type != "principled":
+            for key in ("base_color", "specular", *PRINCIPLED_SCALARS):
+                if getattr(self, key) is not None and key != "roughness":
+                    raise KeyedError(key, f"applies to principled materials, not {self.type}")
+            if isinstance(self.roughness, ImageTexture):
+                raise KeyedError("roughness", f"an image roughness applies to principled materials, not {self.type}")
+            if self.roughness is not None and self.roughness == 0.0:
+                raise KeyedError("roughness", "a rough_conductor's GGX alpha must be > 0")
+            return self
+        if self.specular is not None and "ior" in self.model_fields_set:
+            raise KeyedError("ior", "a principled material takes specular or ior, not both")
+        if isinstance(self.base_color, ImageTexture) and self.base_color.channel is not None:
+            raise KeyedError("base_color.channel", "a colour takes all three channels of its image")
         return self
+
+    @property
+    def ggx_alpha(self) -> float:
+        """A rough_conductor's GGX alpha."""
+        return 0.1 if self.roughness is None else float(self.roughness)
+
+    def image_files(self) -> list[tuple[str, object]]:
+        """``(dotted key, table)`` of every image this material reads (a table with a ``file``)."""
+        items = []
+        for key in ("color", "base_color", *PRINCIPLED_SCALARS):
+            tex = getattr(self, key)
+            if isinstance(tex, ImageTexture):
+                items.append((key, tex))
+        for key in ("normal_map", "bump_map"):
+            if getattr(self, key) is not None:
+                items.append((key, getattr(self, key)))
+        return items
 
 
 class AreaEmitter(Strict):
@@ -325,6 +410,9 @@ SUN_CLOCK_KEYS = ("latitude", "longitude", "timezone", "year", "month", "day", "
 #: the keys only a ``sunsky`` light takes
 SUNSKY_KEYS = ("sun_direction", *SUN_CLOCK_KEYS, "turbidity", "albedo", "sun_scale", "sky_scale")
 
+#: the field holding each coloured light's RGB (what ``temperature_k`` recolours)
+LIGHT_COLOUR_FIELDS = {"point": "intensity", "spot": "intensity", "directional": "irradiance", "constant": "radiance"}
+
 
 class Light(Strict):
     """A light that is not an object: point, spot, directional, constant, envmap or sunsky.
@@ -334,6 +422,13 @@ class Light(Strict):
     (envmap, an equirectangular ``.exr`` or ``.hdr`` image, turned by
     ``rotation_deg`` about world +y, right-handed: counter-clockwise seen
     from above).
+
+    ``name`` (default ``light_<k>``, k = 1, 2, ... in file order) lets a
+    config change the light (``[scene.lights.<name>]``). ``temperature_k``
+    (point, spot, directional, constant) colours the light as a blackbody of
+    that temperature: its RGB becomes the blackbody's linear sRGB with the
+    luminance of the RGB given (:func:`render.scene.colour_temperature.blackbody_rgb`).
+    ``on = false`` (the same types) switches the light off: it emits nothing.
 
     ``sunsky`` is Mitsuba's Hosek-Wilkie sun and sky, world +y up, north
     -z, east +x: the sun at ``sun_direction`` (the world direction towards
@@ -345,6 +440,7 @@ class Light(Strict):
     """
 
     type: Literal["point", "spot", "directional", "constant", "envmap", "sunsky"]
+    name: Optional[str] = None
     position: Optional[Vec3] = None
     look_at: Optional[Vec3] = None
     direction: Optional[Vec3] = None
@@ -369,6 +465,15 @@ class Light(Strict):
     albedo: Annotated[float, Field(ge=0, le=1)] = 0.3
     sun_scale: NonNegFloat = 1.0
     sky_scale: NonNegFloat = 1.0
+    temperature_k: Optional[Annotated[float, Field(ge=TEMPERATURE_RANGE_K[0], le=TEMPERATURE_RANGE_K[1])]] = None
+    on: bool = True
+
+    def rgb(self) -> list[float]:
+        """The RGB the renderer gets: ``intensity``, ``irradiance`` or ``radiance``, coloured by ``temperature_k`` if set, 0 when off."""
+        rgb = getattr(self, LIGHT_COLOUR_FIELDS[self.type])
+        if not self.on:
+            return [0.0, 0.0, 0.0]
+        return rgb if self.temperature_k is None else blackbody_rgb(self.temperature_k, luminance_of(rgb))
 
     @model_validator(mode="after")
     def _fields(self):
@@ -387,6 +492,10 @@ class Light(Strict):
             for f in SUNSKY_KEYS:
                 if f in self.model_fields_set:
                     raise KeyedError(f, f"only a sunsky light takes it, not a {self.type} light")
+        if self.temperature_k is not None and self.type not in LIGHT_COLOUR_FIELDS:
+            raise KeyedError("temperature_k", f"colours a point, spot, directional or constant light, not a {self.type} light")
+        if not self.on and self.type not in LIGHT_COLOUR_FIELDS:
+            raise KeyedError("on", f"switches a point, spot, directional or constant light off, not a {self.type} light")
         if self.type != "envmap" and "rotation_deg" in self.model_fields_set:
             raise KeyedError("rotation_deg", f"only an envmap light takes it, not a {self.type} light")
         if self.type == "sunsky":
@@ -451,6 +560,13 @@ class Scene(Strict):
             seen.add(obj.name)
             if isinstance(obj.material, str) and obj.material not in self.materials:
                 raise KeyedError(f"objects[{i}].material", f"no material named {obj.material!r} in [materials]")
+        lights = set()
+        for i, light in enumerate(self.lights):
+            if light.name is None:
+                light.name = f"light_{i + 1}"
+            if light.name in lights:
+                raise KeyedError(f"lights[{i}].name", f"{light.name!r} is used by an earlier light too")
+            lights.add(light.name)
         if not self.objects and not self.lights:
             raise KeyedError("objects", "the scene has no objects and no lights")
         return self

@@ -25,14 +25,34 @@ def _files_absolute(fields: dict, base: Path) -> dict:
     fields = copy.deepcopy(fields)
     if isinstance(fields.get("file"), str) and fields["file"] and "\x00" not in fields["file"]:
         fields["file"] = _resolve(base, fields["file"])
-    color = fields.get("material", {}).get("color") if isinstance(fields.get("material"), dict) else None
-    if isinstance(color, dict) and isinstance(color.get("file"), str) and color["file"] and "\x00" not in color["file"]:
-        color["file"] = _resolve(base, color["file"])
+    material = fields.get("material") if isinstance(fields.get("material"), dict) else {}
+    for tex in material.values():  # image textures, normal and bump maps
+        if isinstance(tex, dict) and isinstance(tex.get("file"), str) and tex["file"] and "\x00" not in tex["file"]:
+            tex["file"] = _resolve(base, tex["file"])
     return fields
+
+
+def _merge(into: dict, over: dict) -> dict:
+    """``over`` set on a copy of ``into``; a table without ``type`` changes the table it lands on field by field.
+
+    A table with a ``type`` (a whole material, a texture) replaces what was there.
+    """
+    out = copy.deepcopy(into)
+    for key, value in over.items():
+        if isinstance(value, dict) and "type" not in value and isinstance(out.get(key), dict):
+            out[key] = _merge(out[key], value)
+        else:
+            out[key] = value
+    return out
 
 
 def apply_overrides(raw: dict, overrides: dict, base: Path | None = None) -> tuple[dict, dict[int, str], list[str]]:
     """Apply ``{object_name: {field: value}}`` to the raw scene dict.
+
+    A ``material`` table without ``type`` changes the object's own material
+    (a named one is copied first) field by field, as does any table without
+    ``type`` (``material.color = { file = ... }`` swaps an image texture's
+    file); a table with ``type`` replaces the whole value.
 
     Parameters
     ----------
@@ -61,20 +81,88 @@ def apply_overrides(raw: dict, overrides: dict, base: Path | None = None) -> tup
         if index is None:
             missing.append(name)
             continue
-        objects[index].update(_files_absolute(fields, base) if base is not None else fields)
+        fields = _files_absolute(fields, base) if base is not None else fields
+        material = fields.get("material")
+        current = objects[index].get("material")
+        if isinstance(material, dict) and "type" not in material and isinstance(current, str) and isinstance(raw.get("materials", {}).get(current), dict):
+            objects[index]["material"] = copy.deepcopy(raw["materials"][current])  # a named material, changed for this object only
+        objects[index] = _merge(objects[index], fields)
         touched[index] = name
     return raw, touched, missing
 
 
-def _override_key(key: str, touched: dict[int, str]) -> str:
-    """``objects[3].radius`` -> ``scene.objects.<name of object 3>.radius``."""
+#: light types that make the environment (``[scene.environment]``)
+ENVIRONMENT_TYPES = ("envmap", "sunsky")
+
+
+#: light types that ``on`` (and ``scene.lights_on``) switches
+SWITCHED_TYPES = ("point", "spot", "directional", "constant")
+
+
+def apply_light_overrides(raw: dict, lights: dict, environment: dict, base: Path | None = None,
+                          lights_on: list[str] | None = None) -> tuple[dict, dict[int, str], list[str]]:
+    """Apply ``{light_name: {field: value}}``, the environment's fields and ``lights_on`` to the raw scene dict.
+
+    Returns
+    -------
+    raw : dict
+        A copy with the overrides applied (files resolved against ``base``).
+    touched : dict
+        ``{light index: {field: key prefix}}`` (``scene.lights.<name>`` or ``scene.environment``).
+    problems : list of str
+        ``(key, message)`` pairs: names that match no light, an environment the scene lacks.
+    """
+    raw = copy.deepcopy(raw)
+    entries = raw.get("lights", [])
+    touched, problems = {}, []
+
+    def apply(index, fields, prefix):
+        fields = copy.deepcopy(fields)
+        if base is not None and isinstance(fields.get("file"), str) and fields["file"] and "\x00" not in fields["file"]:
+            fields["file"] = _resolve(base, fields["file"])
+        entries[index] = _merge(entries[index], fields)
+        touched.setdefault(index, {}).update({field: prefix for field in fields})
+
+    for name, fields in lights.items():
+        index = next((i for i, light in enumerate(entries) if isinstance(light, dict) and light.get("name", f"light_{i + 1}") == name), None)
+        if index is None:
+            problems.append((f"scene.lights.{key_part(name)}", "no light of that name"))
+            continue
+        apply(index, fields, f"scene.lights.{key_part(name)}")
+    if environment:
+        found = [i for i, light in enumerate(entries) if isinstance(light, dict) and light.get("type") in ENVIRONMENT_TYPES]
+        if len(found) != 1:
+            problems.append(("scene.environment", f"the scene has {len(found)} envmap or sunsky lights, not one"))
+        else:
+            apply(found[0], environment, "scene.environment")
+    if lights_on is not None:
+        names = {light.get("name", f"light_{i + 1}"): light for i, light in enumerate(entries) if isinstance(light, dict)}
+        for name in lights_on:
+            if name not in names:
+                problems.append(("scene.lights_on", f"no light named {name!r}"))
+            elif names[name].get("type") not in SWITCHED_TYPES:
+                problems.append(("scene.lights_on", f"{name!r} is a {names[name].get('type')} light: only point, spot, directional and constant lights switch"))
+        for i, light in enumerate(entries):
+            if isinstance(light, dict) and light.get("type") in SWITCHED_TYPES:
+                apply(i, {"on": light.get("name", f"light_{i + 1}") in lights_on}, "scene.lights_on")
+    return raw, touched, problems
+
+
+def _override_key(key: str, touched: dict[int, str], lights: dict[int, dict] | None = None) -> str:
+    """``objects[3].radius`` -> ``scene.objects.<name of object 3>.radius`` (``lights[1].file`` -> ``scene.lights.<name>.file``)."""
+    m = re.match(r"lights\[(\d+)\]", key)
+    if m and lights and int(m.group(1)) in lights:
+        fields, rest = lights[int(m.group(1))], key[m.end():].lstrip(".")
+        prefix = fields.get(rest.split(".", 1)[0], next(iter(fields.values())))
+        return join_key(prefix, rest)
     m = re.match(r"objects\[(\d+)\]", key)
     if m and int(m.group(1)) in touched:
         return join_key(f"scene.objects.{key_part(touched[int(m.group(1))])}", key[m.end():].lstrip("."))
     return join_key("scene.objects", key)
 
 
-def load_scene(path: str | Path, overrides: dict | None = None, overrides_file: str | Path | None = None) -> Scene:
+def load_scene(path: str | Path, overrides: dict | None = None, overrides_file: str | Path | None = None,
+               lights: dict | None = None, environment: dict | None = None, lights_on: list[str] | None = None) -> Scene:
     """Load ``path`` (our TOML format, or a glTF file as the whole scene: :mod:`render.scene.gltf_scene`) into a validated :class:`Scene`.
 
     Relative file names inside (meshes, textures, environment maps) are
@@ -89,6 +177,11 @@ def load_scene(path: str | Path, overrides: dict | None = None, overrides_file: 
     overrides_file : str or pathlib.Path, optional
         The config file the overrides come from: their errors name it and the
         key ``scene.objects.<name>.<field>``. Default: the scene file.
+    lights, environment : dict, optional
+        ``{light_name: {field: value}}`` from ``[scene.lights]`` and the
+        fields of ``[scene.environment]`` (the one envmap or sunsky light).
+    lights_on : list of str, optional
+        ``scene.lights_on``: the switched lights that shine (the others are off).
 
     Raises
     ------
@@ -112,16 +205,19 @@ def load_scene(path: str | Path, overrides: dict | None = None, overrides_file: 
         scene = Scene.model_validate(raw)
     except ValidationError as e:
         raise SceneError(validation_lines(path, e))
-    touched = {}
-    if overrides:
-        source = Path(overrides_file) if overrides_file is not None else path
-        raw, touched, missing = apply_overrides(raw, overrides, source.parent)
+    touched, touched_lights = {}, {}
+    source = Path(overrides_file) if overrides_file is not None else path
+    if overrides or lights or environment or lights_on is not None:
+        raw, touched, missing = apply_overrides(raw, overrides or {}, source.parent)
         if missing:
             raise ConfigError([f"{source}: scene.objects.{key_part(name)}: no object of that name in {path}" for name in missing])
+        raw, touched_lights, unmatched = apply_light_overrides(raw, lights or {}, environment or {}, source.parent, lights_on)
+        if unmatched:
+            raise ConfigError([f"{source}: {key}: {message} in {path}" for key, message in unmatched])
         try:
             scene = Scene.model_validate(raw)
         except ValidationError as e:
-            raise ConfigError([f"{source}: {_override_key(key, touched)}: {message}" for key, message in validation_items(e)])
+            raise ConfigError([f"{source}: {_override_key(key, touched, touched_lights)}: {message}" for key, message in validation_items(e)])
     scene.path = str(path)
 
     def origin(index: int, field: str) -> tuple[Path, str]:
@@ -155,12 +251,12 @@ def load_scene(path: str | Path, overrides: dict | None = None, overrides_file: 
             where, prefix = origin(i, "material")
             materials.append((where, f"{prefix}.material", o.material))
     for where, key, mat in materials:
-        tex = mat.color
-        if tex is not None and getattr(tex, "type", None) == "image":
-            tex.file = check(tex.file, where, f"{key}.color.file")
+        for field, tex in mat.image_files():
+            tex.file = check(tex.file, where, f"{key}.{field}.file")
     for i, light in enumerate(scene.lights):
         if light.file is not None:
-            light.file = check(light.file, path, f"lights[{i}].file")
+            given = touched_lights.get(i, {}).get("file")
+            light.file = check(light.file, *((source, f"{given}.file") if given else (path, f"lights[{i}].file")))
     if not problems:
         _split_assets(scene, origin, problems)
     if problems:

@@ -93,6 +93,7 @@ def _material_data(ma, mb, changed: set, shape: str) -> bool:
     The colour (an RGB triple, or a diffuse or plastic image's file) and the
     constant scalars of :data:`~render.engine.kernel.SCALAR_MATERIAL_PARAMETERS`.
     """
+    # an asset's material is built into its shapegroup (render.engine.asset_builder): set_objects does not set it
     if ma.type != mb.type or ma.two_sided != mb.two_sided or shape in ("chessboard", "charuco", "circles_grid", "asset"):
         return False
     colour_key = COLOUR_KEYS.get(mb.type) if mb.type in RECOLOURABLE_MATERIALS else None

@@ -617,7 +617,7 @@ class Engine:
             # made after the chunk's objects are posed (a scene builds its acceleration structure when it
             # loads), each shape under its own id: a dict key becomes the shape's id, and ids name its parameters
             alone = [(i, mi.load_dict({"type": "scene", **self._shapes_of(i + 1, shapes)}, optimize=False))
-                     for i in range(n) if self._shapes_of(i + 1, shapes) and (only is None or i + 1 in only)]
+                     for i in range(n) if (only is None or i + 1 in only) and self._shapes_of(i + 1, shapes)]
             origin, direction, inside, _ = self._chief_rays(chunk)
             ray = mi.Ray3f(origin, direction)
             dr.eval(ray)  # once, for every object

@@ -84,6 +84,25 @@ class Body:
         vols = np.asarray(vols)
         return float(vols.sum()), (vols[:, None] * np.asarray(cens)).sum(axis=0) / vols.sum()
 
+    @cached_property
+    def collision_obj(self) -> str:
+        """The shrunk parts (:func:`shrunk`) about the centre of mass as OBJ text, one object per part.
+
+        PyBullet makes it a compound of convex hulls. Made once per body:
+        the hulls of a few thousand vertices cost more than a second's
+        simulation.
+        """
+        from scipy.spatial import ConvexHull
+
+        lines, base = [], 1
+        for k, part in enumerate(self.parts):
+            v = shrunk(part) - self.com
+            lines.append(f"o part{k}")
+            lines += [f"v {a!r} {b!r} {c!r}" for a, b, c in v.tolist()]
+            lines += [f"f {i + base} {j + base} {m + base}" for i, j, m in ConvexHull(v).simplices.tolist()]
+            base += len(v)
+        return "\n".join(lines) + "\n"
+
     def radius(self) -> float:
         """Radius of the sphere about the centre of mass holding every part, metres."""
         return float(max(np.linalg.norm(p - self.com, axis=1).max() for p in self.parts))
@@ -249,18 +268,9 @@ def shrunk(part: np.ndarray, margin_m: float = SHRINK_M) -> np.ndarray:
 
 
 def _obj_file(body: Body, folder: Path, index: int) -> Path:
-    """``body``'s shrunk parts about its centre of mass as an OBJ, one object per part: PyBullet makes it a compound of convex hulls."""
-    from scipy.spatial import ConvexHull
-
-    lines, base = [], 1
-    for k, part in enumerate(body.parts):
-        v = shrunk(part) - body.com
-        lines.append(f"o part{k}")
-        lines += [f"v {a!r} {b!r} {c!r}" for a, b, c in v.tolist()]
-        lines += [f"f {i + base} {j + base} {m + base}" for i, j, m in ConvexHull(v).simplices.tolist()]
-        base += len(v)
+    """``body``'s collision OBJ (:attr:`Body.collision_obj`) written into ``folder``: PyBullet reads compound shapes from files only."""
     path = folder / f"body{index}.obj"
-    path.write_text("\n".join(lines) + "\n")
+    path.write_text(body.collision_obj)
     return path
 
 

@@ -141,6 +141,9 @@ class PlacementPlan:
     assets: list
     support: Optional[Support]
     support_name: Optional[str] = None
+    #: (group, asset, scale) -> Body of the frames placed so far, at most MAX_KEPT_BODIES: a body's mass
+    #: properties and collision hulls cost more than its simulation's first second, and fixed scales repeat
+    bodies: dict = field(default_factory=dict, repr=False, compare=False)
 
     def where(self, key: str) -> str:
         return f"{self.file}: {self.prefix}.{key}"
@@ -220,6 +223,9 @@ def _check_fit(plan: PlacementPlan) -> None:
                           f"{need / np.prod(side):.0%} of it, more than the {START_PACKING:.0%} random start poses can reach; "
                           "enlarge the region or lower the counts")
 
+
+#: bodies kept across frames (:func:`_bodies`): a tabletop's assets at a few scales fit many times over
+MAX_KEPT_BODIES = 256
 
 #: the modules each method needs beyond the runtime install: the ``placement`` extra
 #: (``pip install 'render[placement]'``; ``make test`` installs it), kept out because PyBullet weighs 100 MB
@@ -350,12 +356,19 @@ def _start_poses(plan: PlacementPlan, bodies: list[Body], rng: np.random.Generat
 
 
 def _bodies(plan: PlacementPlan, drawn: list) -> list[Body]:
-    """The rigid body of each drawn object; copies of one asset at one scale share theirs (and so their collision shape)."""
-    made: dict = {}
+    """The rigid body of each drawn object; copies of one asset at one scale share theirs (and so their collision shape).
+
+    Bodies are kept in ``plan.bodies`` across frames (the oldest dropped
+    beyond :data:`MAX_KEPT_BODIES`: scales drawn from a range never repeat);
+    a kept body is the very data a new one would be, so frames do not
+    depend on what was placed before them.
+    """
     for g, a, s, _ in drawn:
-        if (g, a, s) not in made:
-            made[(g, a, s)] = Body(tuple(p * s for p in plan.assets[g][a].parts))
-    return [made[(g, a, s)] for g, a, s, _ in drawn]
+        if (g, a, s) not in plan.bodies:
+            plan.bodies[(g, a, s)] = Body(tuple(p * s for p in plan.assets[g][a].parts))
+            while len(plan.bodies) > MAX_KEPT_BODIES:
+                plan.bodies.pop(next(iter(plan.bodies)))
+    return [plan.bodies[(g, a, s)] for g, a, s, _ in drawn]
 
 
 def place(plan: PlacementPlan, seed: int, frame: int, record_period_s: Optional[float] = None) -> Arrangement:

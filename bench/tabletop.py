@@ -37,8 +37,10 @@ Prints a table and writes bench/results/tabletop.json.
 from __future__ import annotations
 
 import argparse
+import atexit
 import json
 import os
+import shutil
 import statistics
 import sys
 import tempfile
@@ -139,6 +141,7 @@ def main() -> int:
     from tests.helpers import engine
 
     work = Path(tempfile.mkdtemp(prefix="bench-tabletop-"))
+    atexit.register(shutil.rmtree, work, True)  # the scene and configs written for the bench
     t = time.perf_counter()
     scene, plan, names = scene_and_plan(work)
     print(f"scene and placement plan: {time.perf_counter() - t:.1f} s ({len(names)} objects)")

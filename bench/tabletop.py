@@ -8,14 +8,15 @@ arrangement only moves instances. One process, one loaded scene, 640 x 480,
 the radiance and the ground truth (ids, depth, normals) as a dataset frame
 does.
 
-* **fixed**: the frame rendered again with the poses as loaded.
+* **fixed**: the same frame rendered again right after, its poses already
+  set: the frame a dataset with fixed poses renders.
 * **randomised**: per frame, ``render.placement.place`` drops the 20 assets
   with PyBullet (the CoACD cache warm: the decomposition is a one-off per
   asset), the poses go to the loaded scene through ``Engine.set_objects``
   (each asset's ``instance.to_world`` through ``mi.traverse``), then the same
   render.
 
-Fixed and randomised frames alternate, so both see the same machine load;
+Each frame is rendered randomised, then fixed, so both see the same machine load and the same content;
 medians of ``--frames`` frames each after one warm-up frame. Reported: the
 ratio (target <= 1.3, physics included), physics alone (target < 1 s), the
 rearrangement (``set_objects``, target <= 25 ms), and the kernels compiled
@@ -112,16 +113,18 @@ frames = 1
 
 
 def moves(loaded, arr, names) -> dict:
-    """``Engine.set_objects``' argument for an arrangement: every placed object at its new pose."""
+    """``Engine.set_objects``' argument for an arrangement: every placed object at its new pose.
+
+    An object that fell off the table is put back at its load-time pose, so
+    that every frame sets the same 20 transforms (the same update kernel).
+    """
     index = {o.name: i for i, o in enumerate(loaded.scene.objects)}
-    out = {}
+    out = {index[n] + 1: (loaded.scene.objects[index[n]], loaded.scene.material_of(loaded.scene.objects[index[n]])) for n in names}
     for p in arr.objects:
         i = index[p.name]
-        obj = loaded.scene.objects[i]
         so = p.scene_object()
-        moved = obj.model_copy(update={"position": so["position"], "rotation_deg": so["rotation_deg"]})
+        moved = loaded.scene.objects[i].model_copy(update={"position": so["position"], "rotation_deg": so["rotation_deg"]})
         out[i + 1] = (moved, loaded.scene.material_of(moved))
-    assert len(out) == len(names) or arr.report["fallen"], "an arrangement without all its objects"
     return out
 
 
@@ -155,14 +158,12 @@ def main() -> int:
         eng.ground_truth()
         return time.perf_counter() - t
 
-    start = moves(loaded, place(plan, 0, 0), names)
+    eng.set_objects(moves(loaded, place(plan, 0, 0), names))
     render(0)  # warm-up: the kernels compiled
     fixed, randomised, physics, rearrange, render_s, fresh, settled = [], [], [], [], [], [], 0
     dr.set_flag(dr.JitFlag.KernelHistory, True)
     try:
         for frame in range(1, args.frames + 2):
-            eng.set_objects(start)  # the poses as loaded (data, like every frame)
-            fixed.append(render(frame))
             dr.kernel_history()  # reading the history clears it
             t = time.perf_counter()
             arr = place(plan, 0, frame)
@@ -174,6 +175,7 @@ def main() -> int:
             physics.append(t_phys - t)
             rearrange.append(t_set - t_phys)
             render_s.append(r)
+            fixed.append(render(frame))  # the same frame again, its poses now fixed: no physics, no set_objects
             settled += bool(arr.report["settled"])
             kernels = [k for k in dr.kernel_history() if k["type"] == dr.KernelType.JIT]
             fresh.append(sum(1 for k in kernels if not k["cache_hit"] or k["cache_disk"]))

@@ -94,6 +94,10 @@ def load_config(source: Union[str, Path, dict], overrides: Optional[dict] = None
         lines = _command_tables(loaded) if any(getattr(loaded.cfg, k) is not None for k in COMMAND_TABLES) else []
         if loaded.scene is not None:  # a corrupt mesh or texture: refused now, not at render time
             lines += scene_problems(loaded.scene, loaded.cfg.scene.objects, path)
+        if not lines and loaded.cfg.placement is not None:  # checked against the scene; placed per frame (render.dataset.placed)
+            from .dataset.placed import pool_of
+
+            loaded.placement = pool_of(loaded, loaded.cfg.placement)
     except RecursionError:  # arrays or inline tables nested deeper than the checks can follow
         raise ConfigError(f"{path}: nested too deeply")
     if lines:
@@ -118,11 +122,17 @@ def render_frame(config: Union[LoadedConfig, str, Path, dict], progress: Optiona
     """
     loaded = config if isinstance(config, LoadedConfig) else load_config(config)
     t0 = time.perf_counter()
-    pipeline = FramePipeline(loaded)
+    pool, extra = loaded.placement, None
+    pipeline = FramePipeline(loaded if pool is None else loaded.with_scene(pool.load_scene(loaded.scene)))
+    if pool is not None:  # frame 0 of the placement, shown as a dataset shows it (render.dataset.placed)
+        from .dataset.placed import arrange
+
+        arranged = arrange(pool, loaded, loaded.cfg.seed, 0, [pipeline.engine])
+        loaded, extra = arranged.loaded, {"placement": arranged.report}
     from .prefetch import after_render, prefetch
 
     prefetch(*after_render(loaded.cfg.outputs, loaded.cfg.sensor is not None))
-    frame = pipeline.frame(loaded, 0, progress)
+    frame = pipeline.frame(loaded, 0, progress, extra_metadata=extra)
     frame.timings_s = {"load": pipeline.load_s, **frame.timings_s, "total": time.perf_counter() - t0}
     return frame
 

@@ -66,6 +66,8 @@ class Config(Strict):
     sequence: Optional[dict[str, Any]] = None
     #: an event camera on a sequence (render.events; validated by ``render sequence``)
     events: Optional[dict[str, Any]] = None
+    #: assets dropped or scattered per frame (render.placement; checked against the scene by render.dataset.placed)
+    placement: Optional[dict[str, Any]] = None
 
     @field_validator("name")
     @classmethod
@@ -101,6 +103,9 @@ class LoadedConfig:
     sequence : render.sequence.plan.SequencePlan or None
         A ``[sequence]`` config's frames (this config is then one of them:
         frame 0 from :func:`render.api.load_config`).
+    placement : render.dataset.placed.Pool or None
+        A ``[placement]`` table checked against the scene
+        (:func:`render.api.load_config`), for ``render image`` (frame 0).
     """
 
     def __init__(self, path: Path, cfg: Config, raw: dict, camera: CameraModel, scene: Optional[Scene]):
@@ -110,6 +115,7 @@ class LoadedConfig:
         self.dataset = None
         self.rig = None
         self.sequence = None
+        self.placement = None
 
     @property
     def name(self) -> str:
@@ -132,6 +138,12 @@ class LoadedConfig:
         """A copy that renders through ``camera`` (same scene, keys and tables)."""
         out = copy.copy(self)
         out.camera = camera
+        return out
+
+    def with_scene(self, scene: Scene) -> "LoadedConfig":
+        """A copy whose scene description is ``scene`` (a frame's placed objects added to the scene file's)."""
+        out = copy.copy(self)
+        out.scene = scene
         return out
 
     def with_exposure(self, exposure_s: float) -> "LoadedConfig":
@@ -261,6 +273,8 @@ def validate_frame(path: Path, raw: dict, values: Optional[dict] = None, in_rig:
         lines.append(f"{path}: outputs.disparity: needs a [rig] of two rectified pinhole cameras")
     if cfg.events is not None and cfg.sequence is None:
         lines.append(f"{path}: events: an event camera needs a [sequence] (its events are in time)")
+    if cfg.placement is not None and cfg.sequence is not None:
+        lines.append(f"{path}: placement: is redone per frame by 'render dataset' (and frame 0 by 'render image'), not yet in a [sequence]")
     if cfg.outputs.flow and cfg.sequence is None:
         lines.append(f"{path}: outputs.flow: optical flow is to the neighbouring frames of a [sequence]")
     if cfg.outputs.object_masks and scene_path.suffix.lower() == ".xml":

@@ -1,22 +1,15 @@
-"""scenes/tabletop.toml: the shipped assets dropped onto the shipped table by ``render.placement``, in a room.
+"""scenes/tabletop.toml: the room the tabletop dataset drops the shipped assets into.
 
 The room (a floor and four walls, principled materials the dataset
 recolours), the table (``assets/table.glb``, its top 0.625 m high), a key
-and a fill light and a dim ambient term are fixed; ``--count`` objects
-drawn from the small shipped assets (no tray, slab or football: they would
-cover the table) are dropped from a region above the table top with
-``method = "physics"`` (PyBullet, CoACD parts cached on disk), frame
-``--frame`` of seed ``--seed``, and written as ``shape = "asset"`` objects
-named ``targets/<k>`` (:meth:`render.placement.place.Placed.scene_object`),
-the names the contract gives a placed group.
-
-``render dataset`` does not yet redo a ``[placement]`` per frame, so
-``configs/dataset_tabletop.toml`` renders this one arrangement under
-randomised lights, room materials and views (docs/placement.md).
+and a fill light and a dim ambient term. The objects on the table are not
+in the scene: ``configs/dataset_tabletop.toml``'s ``[placement]`` drops
+them onto it in every frame (docs/placement.md); :data:`TABLETOP_ASSETS`
+and :data:`REGION` are what it drops and where from.
 
 Usage
 -----
-    .venv/bin/python tools/make_tabletop_scene.py [--count 10] [--seed 0] [--frame 0] [--out scenes/tabletop.toml]
+    .venv/bin/python tools/make_tabletop_scene.py [--out scenes/tabletop.toml]
 """
 
 from __future__ import annotations
@@ -58,51 +51,26 @@ def room(rel: str) -> dict:
     return {"objects": objects, "lights": lights}
 
 
-def placement_table(count: int, rel: str) -> dict:
-    """The ``[placement]`` table of the drop (the DESIGN.md contract's keys)."""
-    return {"method": "physics", "support": "table", "region": REGION, "settle_s": 6.0, "unsettled": "refuse",
-            "groups": [{"name": "targets", "assets": [f"{rel}/{a}" for a in TABLETOP_ASSETS], "count": [count, count]}]}
-
-
-def tabletop_scene(out: Path, count: int, seed: int, frame: int) -> dict:
-    """Write the scene file ``out`` with ``count`` dropped objects; returns the placement's report."""
+def tabletop_scene(out: Path) -> None:
+    """Write the scene file ``out``: the room, the table and the lights."""
     import os
 
     import tomli_w
 
     from render.io.atomic import write_text
-    from render.placement.place import load_placement, place
-    from render.scene.loader import load_scene
 
-    rel = os.path.relpath(ROOT / "assets", out.parent)
-    table = room(rel)
+    table = room(os.path.relpath(ROOT / "assets", out.parent))
     out.parent.mkdir(parents=True, exist_ok=True)
-    empty = out.with_name(f".{out.stem}_empty.toml")
-    empty.write_text(tomli_w.dumps(table))
-    try:
-        base = load_scene(empty)
-        plan = load_placement(placement_table(count, str(ROOT / "assets")), ROOT / "tools" / "make_tabletop_scene.py", base)
-        arr = place(plan, seed, frame)
-    finally:
-        empty.unlink()
-    for o in arr.objects:
-        obj = o.scene_object()
-        obj["file"] = os.path.relpath(obj["file"], out.parent)
-        table["objects"].append(obj)
-    header = (f"# Made by tools/make_tabletop_scene.py --count {count} --seed {seed} --frame {frame}: {len(arr.objects)} shipped assets\n"
-              "# dropped onto the shipped table by render.placement (physics, PyBullet), in a room; see docs/placement.md.\n\n")
+    header = ("# Made by tools/make_tabletop_scene.py: the room, the shipped table and the lights; configs/dataset_tabletop.toml\n"
+              "# drops the shipped assets onto the table in every frame ([placement], docs/placement.md).\n\n")
     write_text(out, header + tomli_w.dumps(table))
-    return arr.report
 
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--count", type=int, default=10)
-    ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--frame", type=int, default=0)
     ap.add_argument("--out", type=Path, default=ROOT / "scenes" / "tabletop.toml")
     args = ap.parse_args()
-    print(tabletop_scene(args.out, args.count, args.seed, args.frame))
+    tabletop_scene(args.out)
     print(args.out)
     return 0
 

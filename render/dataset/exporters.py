@@ -220,7 +220,12 @@ def _json_text(data) -> str:
     return json.dumps(data, indent=2) + "\n"
 
 
-def _write_labels(root: Path, views: list[dict], suffix: str) -> list[str]:
+def _known(scene) -> list:
+    """``(name, instance id, asset file or None)`` of the scene's objects (:func:`render.labels.bop.obj_ids`)."""
+    return [(obj.name, iid, obj.file if obj.shape == "asset" else None) for iid, obj in enumerate(scene.objects, start=1)] if scene else []
+
+
+def _write_labels(root: Path, views: list[dict], suffix: str, scene=None) -> list[str]:
     """BOP's ``scene_gt.json`` and ``scene_gt_info.json`` and COCO's ``coco_instances.json`` of one camera's views.
 
     They are made from the object labels of the frames' JSON: without the
@@ -242,7 +247,7 @@ def _write_labels(root: Path, views: list[dict], suffix: str) -> list[str]:
         blocks[im_id] = block
         valid[im_id] = bop.valid_counts(block, np.asarray(Image.open(root / v["files"]["depth"]["path"])))
         images.append({"id": im_id, "file_name": _image_name(v), "width": v["camera"]["width"], "height": v["camera"]["height"], "objects": block})
-    _write_if_changed(root / f"scene_gt{suffix}.json", _json_text(bop.scene_gt(blocks)))
+    _write_if_changed(root / f"scene_gt{suffix}.json", _json_text(bop.scene_gt(blocks, _known(scene))))
     _write_if_changed(root / f"scene_gt_info{suffix}.json", _json_text(bop.scene_gt_info(blocks, valid)))
     _write_if_changed(root / f"coco_instances{suffix}.json", _json_text(coco.coco_instances(images)))
     return []
@@ -255,7 +260,7 @@ def _write_models(root: Path, records: list[dict], scene) -> list[str]:
     varied = {key[len("scene.objects."):-len(".scale")] for r in records for key in r.get("sampled", {})
               if key.startswith("scene.objects.") and key.endswith(".scale")}
     info = {}
-    ids = bop.obj_ids((obj.name, iid, obj.file if obj.shape == "asset" else None) for iid, obj in enumerate(scene.objects, start=1))
+    ids = bop.obj_ids(_known(scene))
     for obj in scene.objects:
         obj_id = ids[obj.name]
         if obj.shape in geometry.POLYGONAL and obj.name not in varied and str(obj_id) not in info:  # one model per asset file
@@ -278,8 +283,9 @@ def write_exports(root: Path, records: list[dict], scene=None) -> list[str]:
     records : list of dict
         Manifest records of the finished frames, in frame order.
     scene : render.scene.description.Scene, optional
-        The dataset's scene (its first frame's): BOP's ``models/`` of its
-        polygonal objects (:mod:`render.labels.bop`).
+        The dataset's scene (its first frame's, with a placement's pool of
+        every asset file it may place): BOP's ``models/`` of its polygonal
+        objects and the ``obj_id`` of each asset file (:mod:`render.labels.bop`).
 
     Returns
     -------
@@ -294,7 +300,7 @@ def write_exports(root: Path, records: list[dict], scene=None) -> list[str]:
     for name in dict.fromkeys(r["rig_camera"] for r in records):  # BOP: one scene per camera
         mine = [r for r in records if r["rig_camera"] == name]
         _write_if_changed(root / (f"scene_camera_{name}.json" if name else "scene_camera.json"), _json_text(scene_camera_json(mine)))
-        notes += _write_labels(root, mine, f"_{name}" if name else "")
+        notes += _write_labels(root, mine, f"_{name}" if name else "", scene)
     cams = [r["camera"] for r in records]
     if any(c["model"] == "orthographic" or np.asarray(c["K"])[0][1] != 0 for c in cams):
         return ["transforms.json and colmap/ not written: nerfstudio and COLMAP have no skew and no orthographic camera"] + notes

@@ -14,6 +14,7 @@ import hashlib
 import json
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Optional
 
 from pydantic import ValidationError
 
@@ -23,6 +24,7 @@ from ..errors import ConfigError, KeyedError
 from ..scene.assets import scene_problems
 from ..validation import key_part, read_toml, validation_lines
 from . import sampling, views
+from .placed import Pool, pool_of
 from .scene_diff import light_changes, object_changes
 from .spec import DatasetCfg
 
@@ -36,6 +38,7 @@ FIXED_KEYS = {
     "name": "the dataset has one name",
     "outputs": "every frame writes the same outputs",
     "dataset": "the dataset table cannot vary itself",
+    "placement": "the placement is redone in every frame from the frame's seed: its keys are its distributions",
 }
 #: how many frames' problems to list before summarising the rest
 MAX_REPORTED_FRAMES = 3
@@ -96,6 +99,10 @@ class DatasetPlan:
     fingerprint : str
         sha256 of the config and the scene file: a folder made from another
         config is refused.
+    placement : render.dataset.placed.Pool or None
+        The ``[placement]`` checked against frame 0's scene, and the pool
+        of asset instances a worker loads with the scene to show it
+        (:mod:`render.dataset.placed`); ``None`` without one.
     """
 
     path: Path
@@ -109,6 +116,7 @@ class DatasetPlan:
     varying_objects: tuple
     varying_lights: tuple
     fingerprint: str
+    placement: Optional[Pool] = None
 
     def values(self, index: int) -> dict:
         """Dotted key -> sampled value of frame ``index`` (a view's pose: its first try, :mod:`render.dataset.views`)."""
@@ -239,6 +247,8 @@ def plan_dataset(path: str | Path) -> DatasetPlan:
         values = _values(ds, cfg.seed, index)
         try:
             loaded = validate_frame(path, base, values)
+            if index == 0:
+                first = loaded
             if loaded.scene is not None:
                 broken = scene_problems(loaded.scene, loaded.cfg.scene.objects, path)  # cached: each file is read once
                 if broken:
@@ -262,16 +272,20 @@ def plan_dataset(path: str | Path) -> DatasetPlan:
             raise ConfigError(f"{path}: dataset: frame {index}: {e}")
     if bad_frames:
         raise ConfigError(report_frames(path, count, bad_frames))
+    pool = pool_of(first, cfg.placement)  # against frame 0's scene: the support's pose must not vary
+    support = pool.plan.support_name if pool else None
+    if support is not None and first_scene.instance_id(support) in varying:
+        raise ConfigError(f"{path}: placement.support: {support!r} changes between frames (dataset.vary): the objects are placed on it as frame 0 has it")
     view = views.view_of(ds)
     if view is not None:
         view_key = f"{path}: dataset.vary.\"{views.VIEW_KEY}\""
         if loaded.rig or loaded.scene is None:
             raise ConfigError(f"{view_key}: a view of an object needs one camera and a scene in our TOML format")
-        if not views.matching(view, [o.name for o in first_scene.objects]):
+        if not views.matching(view, [o.name for o in first_scene.objects] + (pool.names() if pool else [])):
             raise ConfigError(f"{view_key}.object: {view.object!r} matches no object of the scene")
 
     abs_path = path.resolve()
     return DatasetPlan(path=abs_path, raw=base, dataset=ds, seed=cfg.seed, count=count, name=cfg.name or path.stem,
                        kernels=tuple(kernels), cameras=tuple(c.name for c in loaded.rig) if loaded.rig else (),
                        varying_objects=tuple(sorted(varying)), varying_lights=tuple(sorted(varying_lights)),
-                       fingerprint=fingerprint(raw, Path(loaded.cfg.scene.file)))
+                       fingerprint=fingerprint(raw, Path(loaded.cfg.scene.file)), placement=pool)

@@ -252,7 +252,7 @@ def run_dataset(config: str | Path, out: Path | None, workers: int = 1, schedule
             records = folder.finish(finished)
             from .exporters import write_exports
 
-            summary.notes = write_exports(out, records, plan.frame(0)[1].scene if records else None)  # the scene: BOP's models
+            summary.notes = write_exports(out, records, _models_scene(plan) if records else None)
             if plan.cameras:  # the rig's geometry is the same in every frame: its intrinsics and relative poses
                 from ..io.metadata import write_json
                 from ..rig import rig_json
@@ -278,3 +278,10 @@ def _remove_empty(folder: Path) -> None:
         folder.rmdir()
     except OSError:
         pass
+
+
+def _models_scene(plan):
+    """The scene whose objects get BOP models: frame 0's, with a placement's pool (every asset file it may place)."""
+    scene = plan.frame(0)[1].scene
+    pool = getattr(plan, "placement", None)  # a sequence's plan has none
+    return pool.load_scene(scene) if pool is not None and scene is not None else scene

@@ -3,9 +3,11 @@
 :func:`frame_job` is what every runner calls (in this process, in a local
 worker process or on a Dask worker). The first frame a process renders loads
 the scene, always as frame 0 shows it; then every frame changes only data:
-the camera through :meth:`~render.engine.core.Engine.set_camera` and
+the camera through :meth:`~render.engine.core.Engine.set_camera`,
 the varied objects through :meth:`~render.engine.core.Engine.set_objects`
-(``dr.opaque`` and ``mi.traverse`` values, so no kernel is compiled again).
+and a ``[placement]``'s objects on the pool of instances loaded for them
+(:mod:`render.dataset.placed`): ``dr.opaque`` and ``mi.traverse`` values,
+so no kernel is compiled again.
 Setting the varied objects in every frame, from the same load-time scene,
 makes a frame's scene (down to the last bit of a re-posed mesh vertex)
 independent of the frames the worker rendered before. After
@@ -29,6 +31,7 @@ from ..io.atomic import all_or_nothing
 from ..labels.bop import write_masks
 from . import views
 from .exporters import depth_png_mm
+from .placed import arrange
 from .plan import stem as frame_stem
 
 if TYPE_CHECKING:
@@ -46,6 +49,8 @@ class _State:
         from ..frame import FramePipeline
 
         _, loaded = plan.frame(0)
+        if plan.placement is not None:  # the pool of placed assets' instances, parked until a frame shows them
+            loaded = loaded.with_scene(plan.placement.load_scene(loaded.scene))
         self.fingerprint = plan.fingerprint
         # a local worker's share of the CPUs, set before the first scene loads: Embree must never
         # see the thread pool change under it (the metadata keeps the config's value)
@@ -127,16 +132,22 @@ def frame_job(plan: DatasetPlan, index: int, out_root: str | Path | None = None,
                     {iid: (scene.objects[iid - 1], scene.material_of(scene.objects[iid - 1])) for iid in plan.varying_objects})
             if plan.varying_lights:
                 pipeline.engine.set_lights({index: scene.lights[index] for index in plan.varying_lights})
+        arranged = None
+        if plan.placement is not None:  # placed from the frame's seed, shown on the pool: the frame's scene gains its objects
+            arranged = arrange(plan.placement, loaded, plan.seed, index, [p.engine for p in state.pipelines])
+            loaded = arranged.loaded
         view = None
         if views.view_of(plan.dataset) is not None:  # the camera's pose is the first try that sees the target
             view = views.choose(plan, index, values, state.pipelines[0].engine)
-            values, loaded = view.values, view.loaded
+            values, loaded = view.values, view.loaded if arranged is None else view.loaded.with_scene(loaded.scene)
         root = Path(out_root) if out_root is not None else Path(tempfile.mkdtemp(prefix="render-frame-", dir=_scratch()))
         try:
             stem = frame_stem(index)
             extra = plan.metadata(index, values)
             if view is not None:
                 extra["dataset"]["view"] = view.info
+            if arranged is not None:
+                extra["placement"] = arranged.report
             cameras = [(c.name, c.loaded) for c in loaded.rig] if loaded.rig else [(None, loaded)]
             files, described = {}, {}
             with all_or_nothing():  # a write that fails (a full disk) leaves none of the frame's files

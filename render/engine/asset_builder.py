@@ -115,7 +115,8 @@ def _mesh(name: str, part: MeshPart, bsdf, emitter, matrix: np.ndarray | None, b
     return mesh
 
 
-def add_asset(d: dict, instance_id: int, asset: Asset, to_world: np.ndarray, override_bsdf: dict | None = None) -> None:
+def add_asset(d: dict, instance_id: int, asset: Asset, to_world: np.ndarray, override_bsdf: dict | None = None,
+              shared: dict | None = None, shared_key=None) -> None:
     """Put an asset into the scene dict ``d``: its ``shapegroup`` and the ``instance`` ``obj<N>`` placing it.
 
     Parameters
@@ -129,10 +130,18 @@ def add_asset(d: dict, instance_id: int, asset: Asset, to_world: np.ndarray, ove
         The asset frame -> world (the object's placement).
     override_bsdf : dict, optional
         A BSDF that replaces every material of the file (the object's ``material``).
+    shared : dict, optional
+        Shapegroups already built in this scene, by ``shared_key``: objects
+        of the same file, node and material instance one group (a dataset's
+        pool of placed copies, :mod:`render.dataset.placed`), so its meshes
+        are held once. Emissive parts are world-space meshes of each object.
+    shared_key : hashable, optional
+        This object's key in ``shared``.
     """
     from ..scene.asset_data import PrincipledMaterial
 
     key = f"obj{instance_id}"  # scene_builder.shape_key, the id every object's shape has
+    group_obj = shared.get(shared_key) if shared is not None else None
     default = PrincipledMaterial()
     group, emitting = {"type": "shapegroup"}, 0
     made = {}
@@ -147,12 +156,16 @@ def add_asset(d: dict, instance_id: int, asset: Asset, to_world: np.ndarray, ove
         bsdf, emitter = made[cache]
         base = (mat.base_color if not isinstance(mat.base_color, (int, float)) else (mat.base_color,) * 3) if colors else None
         if emitter is None:
+            if group_obj is not None:  # the shared group holds it already
+                continue
             group[f"part{k}"] = _mesh(f"{key}_part{k}", part, bsdf, None, None, base, uv_set(None if override_bsdf else mat))
         else:
             ekey = emitter_key(instance_id, emitting)
             d[ekey] = _mesh(ekey, part, bsdf, emitter, to_world, base, uv_set(mat))
             emitting += 1
-    if len(group) > 1:
+    if group_obj is None and len(group) > 1:
         d[f"{key}_group"] = group_obj = mi.load_dict(group)
-        d[key] = {"type": "instance", "shape": group_obj,
-                                     "to_world": mi.ScalarTransform4f(np.asarray(to_world, float).tolist())}
+        if shared is not None:
+            shared[shared_key] = group_obj
+    if group_obj is not None:
+        d[key] = {"type": "instance", "shape": group_obj, "to_world": mi.ScalarTransform4f(np.asarray(to_world, float).tolist())}

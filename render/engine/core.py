@@ -114,8 +114,9 @@ class Engine:
                 d["sensor"] = sensor
                 d["integrator"] = integrator
                 self.scene = mi.load_dict(d, optimize=False)
-                # an asset's shapegroup (not among scene.shapes()): its instance alone needs it for the amodal masks
-                self._groups = {k[:-len("_group")]: v for k, v in d.items() if k.endswith("_group")}
+                # an asset's shapegroup (not among scene.shapes(), maybe shared by several instances): its instance
+                # alone needs it for the amodal masks
+                self._groups = {k: v["shape"] for k, v in d.items() if isinstance(v, dict) and v.get("type") == "instance"}
                 self.object_names = [o.name for o in loaded.scene.objects]
                 from .motion import MovingObjects
 
@@ -132,7 +133,9 @@ class Engine:
         self.load_s = time.perf_counter() - t0
         self.sensor = self.scene.sensors()[0]
         self.set_camera(cam, loaded.exposure_s, loaded.line_time_s)
-        self._id_table = self._instance_table()
+        self._shape_ids = self._instance_table()  # registry id -> the load-time instance id of its shape
+        self._id_table = self._shape_ids  # registry id -> the frame's instance id (set_instances)
+        self._shape_of = None  # the frame's instance id -> the load-time one (None: the same)
         self._loaded_scene = loaded.scene  # object poses at load time, for set_objects
         self._object_params = None  # mi.traverse(scene), made by the first set_objects
         self._mesh_at_load = {}  # shape id -> (vertices, normals) of a mesh at its load-time pose
@@ -267,6 +270,37 @@ class Engine:
                 if isinstance(value, float) and parameter in params:  # a Python float would be a literal: a new kernel
                     params[parameter] = dr.opaque(mi.Float, value)
         params.update()
+
+    def set_instances(self, shape_of: dict, names: list) -> None:
+        """Label a frame's objects with ids of their own: the shapes a loaded scene holds, renumbered (numpy only).
+
+        A dataset with a ``[placement]`` loads a pool of asset instances and
+        shows a frame's placed objects on some of them
+        (:mod:`render.dataset.placed`): the frame's objects are numbered
+        1..N as its scene lists them, and a shape of no frame object (a
+        parked instance, a distractor) is background (id 0) in every label.
+        The renumbering is a lookup applied to the ray casts' results, so no
+        kernel changes.
+
+        Parameters
+        ----------
+        shape_of : dict of int -> int
+            The frame's instance id -> the instance id its shape had when the
+            scene was loaded (:meth:`set_objects` keys).
+        names : list of str
+            The frame's object names, in instance-id order (``len(names)``
+            ids; those missing from ``shape_of`` have no shape).
+        """
+        remap = np.zeros(max([*shape_of.values(), int(self._shape_ids.max(initial=0))]) + 1, np.uint32)
+        for iid, load_iid in shape_of.items():
+            remap[load_iid] = iid
+        self._id_table = remap[self._shape_ids]
+        self._shape_of = dict(shape_of)
+        self.object_names = list(names)
+
+    def _load_id(self, instance_id: int) -> int:
+        """The load-time instance id of the shape showing the frame's object ``instance_id`` (0: none)."""
+        return instance_id if self._shape_of is None else self._shape_of.get(instance_id, 0)
 
     def _image(self, where):
         """The pixels (TensorXf) a scene load makes of an image texture or an envmap light's file, read once per file."""
@@ -616,8 +650,8 @@ class Engine:
         for chunk in self._row_chunks():
             # made after the chunk's objects are posed (a scene builds its acceleration structure when it
             # loads), each shape under its own id: a dict key becomes the shape's id, and ids name its parameters
-            alone = [(i, mi.load_dict({"type": "scene", **self._shapes_of(i + 1, shapes)}, optimize=False))
-                     for i in range(n) if (only is None or i + 1 in only) and self._shapes_of(i + 1, shapes)]
+            alone = [(i, mi.load_dict({"type": "scene", **self._shapes_of(self._load_id(i + 1), shapes)}, optimize=False))
+                     for i in range(n) if (only is None or i + 1 in only) and self._shapes_of(self._load_id(i + 1), shapes)]
             origin, direction, inside, _ = self._chief_rays(chunk)
             ray = mi.Ray3f(origin, direction)
             dr.eval(ray)  # once, for every object
@@ -636,7 +670,7 @@ class Engine:
         from .scene_builder import shape_key
 
         key = shape_key(iid)
-        out = {f"{key}_group": self._groups[key]} if key in self._groups else {}
+        out = {f"{key}_group": self._groups[key]} if key in self._groups else {}  # under the id the scene dict gives it
         out.update({k: s for k, s in shapes.items() if k == key or emitter_instance(k) == iid})
         return out
 
@@ -644,7 +678,7 @@ class Engine:
         """World-space axis-aligned bounds ``(lo, hi)`` (m, (3,) each) of an object as this frame poses it."""
         from .scene_builder import shape_key
 
-        key = shape_key(instance_id)
+        key = shape_key(self._load_id(instance_id))
         shape = next((s for s in self.scene.shapes() if s.id() == key), None)
         if shape is None:
             raise EngineError(f"no shape for instance id {instance_id}")

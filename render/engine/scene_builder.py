@@ -197,9 +197,10 @@ def _shape(obj):
 def build_dict(scene: Scene) -> dict:
     """Mitsuba dict (without sensor and integrator) for our scene description."""
     d = {"type": "scene"}
+    shared = {}  # an asset file's shapegroup, instanced by every object of it (same node and material)
     for i, obj in enumerate(scene.objects, start=1):
         if obj.shape == "asset":
-            _asset(d, i, obj, scene)
+            _asset(d, i, obj, scene, shared)
             continue
         shape = _shape(obj)
         shape["to_world"] = _transform(object_to_world(obj))
@@ -217,13 +218,16 @@ def build_dict(scene: Scene) -> dict:
     return d
 
 
-def _asset(d: dict, instance_id: int, obj, scene) -> None:
-    """An asset object: its shapegroup and instance (:mod:`render.engine.asset_builder`), the file read once."""
+def _asset(d: dict, instance_id: int, obj, scene, shared: dict) -> None:
+    """An asset object: its shapegroup (shared by the objects of one file, node and material) and instance
+    (:mod:`render.engine.asset_builder`), the file read once."""
     from ..scene.asset_nodes import object_asset
     from .asset_builder import add_asset
 
-    override = _bsdf(scene.material_of(obj), (1.0, 1.0)) if obj.replaces_materials else None
-    add_asset(d, instance_id, object_asset(obj.file, obj.units, obj.node), object_to_world(obj), override)
+    material = scene.material_of(obj)
+    override = _bsdf(material, (1.0, 1.0)) if obj.replaces_materials else None
+    key = (str(obj.file), obj.units, obj.node, material.model_dump_json() if obj.replaces_materials else None)
+    add_asset(d, instance_id, object_asset(obj.file, obj.units, obj.node), object_to_world(obj), override, shared, key)
 
 
 def spot_to_world(light) -> mi.ScalarTransform4f:

@@ -71,20 +71,10 @@ def obj_ids(objects) -> dict[str, int]:
     objects : iterable of (name, instance id, asset file or None)
         Every object of every frame (names may repeat).
     """
-    from ..scene.ply_asset import bop_obj_id
-
     objects = list(objects)
-    files = sorted({str(f) for _, _, f in objects if f})
-    if not files:
+    file_ids = asset_obj_ids(f for _, _, f in objects if f)
+    if not file_ids:
         return {name: iid for name, iid, _ in objects}
-    file_ids = {f: bop_obj_id(f) for f in files}
-    taken, next_id = {i for i in file_ids.values() if i is not None}, 1
-    for f in files:
-        if file_ids[f] is None:
-            while next_id in taken:
-                next_id += 1
-            file_ids[f] = next_id
-            taken.add(next_id)
     out, last = {}, max(file_ids.values())
     for name, _, f in sorted(objects, key=lambda o: o[1]):
         if name in out:
@@ -97,20 +87,44 @@ def obj_ids(objects) -> dict[str, int]:
     return out
 
 
-def block_obj_ids(frames: dict) -> dict[str, int]:
-    """:func:`obj_ids` of the objects of ``{im_id: objects block}``."""
-    return obj_ids((name, o["id"], o.get("asset", {}).get("file")) for _, block in sorted(frames.items())
-                   for name, o in block.items())
+def asset_obj_ids(files) -> dict[str, int]:
+    """The ``obj_id`` of each asset file: a BOP model's own, else the next id not taken by one, in sorted order."""
+    from ..scene.ply_asset import bop_obj_id
+
+    files = sorted({str(f) for f in files})
+    file_ids = {f: bop_obj_id(f) for f in files}
+    taken, next_id = {i for i in file_ids.values() if i is not None}, 1
+    for f in files:
+        if file_ids[f] is None:
+            while next_id in taken:
+                next_id += 1
+            file_ids[f] = next_id
+            taken.add(next_id)
+    return file_ids
 
 
-def scene_gt(frames: dict) -> dict:
-    """``scene_gt.json`` of ``{im_id: objects block}`` (:func:`render.labels.objects.objects_block`); ``obj_id`` from :func:`obj_ids`."""
-    ids = block_obj_ids(frames)
+def _block_objects(frames: dict) -> list:
+    return [(name, o["id"], o.get("asset", {}).get("file")) for _, block in sorted(frames.items()) for name, o in block.items()]
+
+
+def scene_gt(frames: dict, known=()) -> dict:
+    """``scene_gt.json`` of ``{im_id: objects block}`` (:func:`render.labels.objects.objects_block`); ``obj_id`` from :func:`obj_ids`.
+
+    ``known`` adds objects (``(name, instance id, asset file or None)``)
+    that may appear in no frame: every asset file a placement may place, so
+    that each file's id is its rank among all of them, whichever frames
+    were rendered. An asset object's ``obj_id`` is its file's (a placed
+    name shows another file in another frame).
+    """
+    objects = [*known, *_block_objects(frames)]
+    ids = obj_ids(objects)
+    file_ids = asset_obj_ids(f for _, _, f in objects if f)
     out = {}
     for im_id, block in sorted(frames.items()):
         out[str(im_id)] = [{"cam_R_m2c": np.asarray(o["R_m2c"], float).ravel().tolist(),
                             "cam_t_m2c": (np.asarray(o["t_m2c"], float) * MM_PER_M).tolist(),
-                            "obj_id": ids[name]} for name, o in sorted(block.items(), key=lambda item: item[1]["id"])]
+                            "obj_id": file_ids[o["asset"]["file"]] if "asset" in o else ids[name]}
+                           for name, o in sorted(block.items(), key=lambda item: item[1]["id"])]
     return out
 
 

@@ -1,0 +1,209 @@
+"""A ``[placement]`` redone per frame on a scene loaded once: a pool of asset instances, moved and parked.
+
+The scene a worker loads holds, after the scene file's own objects, a pool
+of *slots*: ``shape = "asset"`` objects, as many of each asset file of each
+group as one frame can place (1 without ``repeat``, the group's ``count``
+``hi`` with it). They share one ``shapegroup`` per file
+(:mod:`render.engine.asset_builder`), so a copy costs an instance, not a mesh.
+Each frame, :func:`arrange` places the frame's objects
+(:func:`render.placement.place.place`, from the frame's seed), puts each on
+the next free slot of its file and moves every slot through
+:meth:`~render.engine.core.Engine.set_objects` (``to_world`` through
+``mi.traverse``: data, no new kernel). A slot without an object this frame
+is *parked*: scaled by :data:`PARK_SCALE` at :attr:`Pool.park`, 1 mm under
+the support's surface below the region's centre (inside a solid support,
+out of every camera's sight) or the region's centre when there is no
+support: a speck that never grows the scene's bounds (which an environment
+light's sampling depends on).
+
+The frame's scene (:func:`arrange`'s ``loaded.scene``) is the scene file's
+objects followed by the frame's labelled placed objects, named as placement
+names them (``<group>/<k>``), each with its ``file``: the frame's labels
+(JSON ``objects``, BOP, COCO) are made from it. The engine renumbers its
+shapes to match (:meth:`~render.engine.core.Engine.set_instances`): parked
+slots and distractors (``label = false``) are background, id 0, in every
+mask.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import ConfigError
+
+#: the scale of a parked slot: a 0.3 m asset becomes 0.3 um across, inside its parking place
+PARK_SCALE = 1e-6
+#: how far under the support's surface a slot is parked (m)
+PARK_DEPTH_M = 1e-3
+
+
+@dataclass(frozen=True)
+class Slot:
+    """One instance of the pool: which group and file it shows (its object is ``name`` in the load-time scene)."""
+
+    name: str
+    group: str
+    file: Path
+    units: str
+
+
+@dataclass(frozen=True)
+class Pool:
+    """A checked placement and the slots that show its objects (picklable: sent to every worker).
+
+    Attributes
+    ----------
+    plan : render.placement.place.PlacementPlan
+    slots : tuple of Slot
+        In load order: the load-time instance id of slot ``k`` is the
+        number of the scene file's objects plus ``k + 1``.
+    park : tuple of float
+        Where unused slots wait (m, world).
+    """
+
+    plan: object
+    slots: tuple
+    park: tuple
+
+    def names(self) -> list[str]:
+        """Every name a labelled placed object may have (``<group>/<k>``, k below the group's ``hi``)."""
+        return [f"{g.name}/{k}" for g in self.plan.spec.groups if g.label for k in range(g.count[1])]
+
+    def parked(self, slot: Slot) -> dict:
+        """The ``[[objects]]`` table of ``slot`` parked (:data:`PARK_SCALE` at :attr:`park`)."""
+        return {"name": slot.name, "shape": "asset", "file": str(slot.file), "units": slot.units,
+                "position": list(self.park), "scale": PARK_SCALE}
+
+    def load_scene(self, scene):
+        """``scene`` (the scene file's objects) with every slot appended, parked: what a worker loads."""
+        from ..scene.description import Object
+
+        return scene.model_copy(update={"objects": [*scene.objects, *(Object.model_validate(self.parked(s)) for s in self.slots)]})
+
+
+def _park_point(plan) -> tuple:
+    """Under the support's surface below the region's centre, or the region's centre without a support."""
+    from ..placement.meshes import ray_down
+
+    lo, hi = np.asarray(plan.spec.region.min, float), np.asarray(plan.spec.region.max, float)
+    centre = 0.5 * (lo + hi)
+    if plan.support is not None:
+        top = max(hi[1], float(plan.support.mesh.vertices[:, 1].max())) + 1.0
+        hit = ray_down(plan.support.mesh, np.array([centre[0], top, centre[2]]))
+        if hit is not None:  # load_placement checked that this vertical meets it
+            centre[1] = hit[0] - PARK_DEPTH_M
+    return tuple(float(v) for v in centre)
+
+
+def load_pool(path: Path, table, scene) -> Pool:
+    """Check a config's ``[placement]`` against the scene it places into; the pool of slots it needs.
+
+    Parameters
+    ----------
+    path : pathlib.Path
+        The config file (relative asset names resolve against its folder; error lines name it).
+    table : dict
+        The parsed ``[placement]`` table.
+    scene : render.scene.description.Scene or None
+        The scene file's objects (frame 0's); ``None`` for a Mitsuba XML scene.
+
+    Raises
+    ------
+    ConfigError
+        One ``file: placement.<key>: message`` line (nothing is written but
+        the convex-decomposition cache).
+    """
+    from ..placement.place import load_placement
+
+    if not isinstance(table, dict):
+        raise ConfigError(f"{path}: placement: must be a table")
+    if scene is None:
+        raise ConfigError(f"{path}: placement: places assets into a scene in our TOML format, not a Mitsuba XML scene")
+    plan = load_placement(table, path, scene)
+    taken = {o.name for o in scene.objects}
+    slots = []
+    for gi, (g, assets) in enumerate(zip(plan.spec.groups, plan.assets)):
+        clash = sorted(n for n in taken if n.startswith(f"{g.name}/"))
+        if clash:
+            raise ConfigError(f"{path}: placement.groups[{gi}].name: the scene has an object named {clash[0]!r} already: "
+                              f"the group's objects are named '{g.name}/<k>'")
+        copies = g.count[1] if g.repeat else 1
+        for fi, a in enumerate(assets):
+            slots += [Slot(f"{g.name}/slot{fi}.{j}", g.name, a.file, g.units) for j in range(copies)]
+    return Pool(plan, tuple(slots), _park_point(plan))
+
+
+def pool_of(loaded, table) -> Pool | None:
+    """:func:`load_pool` of a validated config (``None`` when ``table`` is ``None``: no placement)."""
+    if table is None:
+        return None
+    if loaded.rig is not None:
+        raise ConfigError(f"{loaded.path}: placement: needs one [camera], not a [rig]")
+    return load_pool(loaded.path, table, loaded.scene)
+
+
+@dataclass
+class Arranged:
+    """One frame's placement on the pool.
+
+    Attributes
+    ----------
+    loaded : render.config.LoadedConfig
+        The frame's config whose scene holds the scene file's objects and the frame's labelled placed objects.
+    report : dict
+        The placement's report (:attr:`render.placement.place.Arrangement.report`) for the frame's JSON.
+    """
+
+    loaded: object
+    report: dict
+
+
+def arrange(pool: Pool, loaded, seed: int, index: int, engines) -> Arranged:
+    """Place frame ``index`` and show it on ``engines`` (loaded with :meth:`Pool.load_scene`).
+
+    Parameters
+    ----------
+    pool : Pool
+    loaded : render.config.LoadedConfig
+        The frame's config (its scene: the scene file's objects, set on the engines already).
+    seed : int
+        The config's root seed.
+    index : int
+        The frame.
+    engines : iterable of render.engine.core.Engine
+
+    Raises
+    ------
+    render.placement.config.PlacementError
+        The frame cannot be placed (a full region, objects still moving).
+    """
+    from ..placement.place import place
+    from ..scene.description import Object
+
+    arrangement = place(pool.plan, seed, index)
+    fixed = loaded.scene.objects
+    free: dict = {}
+    for k, slot in enumerate(pool.slots, start=len(fixed) + 1):
+        free.setdefault((slot.group, slot.file), []).append(k)
+    shown, placed = {}, []
+    for o in arrangement.objects:
+        load_iid = free[(o.group, o.file)].pop(0)
+        obj = Object.model_validate(o.scene_object())
+        shown[load_iid] = obj
+        if o.label:
+            placed.append((obj, load_iid))
+    slots = {}
+    for k, slot in enumerate(pool.slots, start=len(fixed) + 1):
+        obj = shown.get(k) or Object.model_validate(pool.parked(slot))
+        slots[k] = (obj, obj.material)
+    shape_of = {i: i for i in range(1, len(fixed) + 1)}
+    shape_of.update({len(fixed) + j: load_iid for j, (_, load_iid) in enumerate(placed, start=1)})
+    scene = loaded.scene.model_copy(update={"objects": [*fixed, *(obj for obj, _ in placed)]})
+    names = [o.name for o in scene.objects]
+    for engine in engines:
+        engine.set_objects(slots)
+        engine.set_instances(shape_of, names)
+    return Arranged(loaded.with_scene(scene), arrangement.report)

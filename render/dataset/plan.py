@@ -116,7 +116,7 @@ class DatasetPlan:
     varying_objects: tuple
     varying_lights: tuple
     fingerprint: str
-    placement: Optional[Pool] = None
+    placement: Optional[Pool]
 
     def values(self, index: int) -> dict:
         """Dotted key -> sampled value of frame ``index`` (a view's pose: its first try, :mod:`render.dataset.views`)."""

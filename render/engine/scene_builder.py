@@ -219,8 +219,7 @@ def build_dict(scene: Scene) -> dict:
 
 
 def _asset(d: dict, instance_id: int, obj, scene, shared: dict) -> None:
-    """An asset object: its shapegroup (shared by the objects of one file, node and material) and instance
-    (:mod:`render.engine.asset_builder`), the file read once."""
+    """An asset object: its shapegroup (one per file, node and material) and instance (:mod:`render.engine.asset_builder`)."""
     from ..scene.asset_nodes import object_asset
     from .asset_builder import add_asset
 

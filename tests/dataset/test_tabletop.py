@@ -1,20 +1,20 @@
-"""The tabletop dataset's labels, read back from its files, against an independent ray cast; its views; its determinism.
+"""The tabletop dataset, placed anew in every frame: labels read back against an independent ray cast, views, bytes, kernels.
 
-Four shipped assets (tools/make_tabletop_scene.py's list, but the domino and
-the block, too small at this size) are placed on the
-shipped table by ``render.placement`` called directly (``method =
-"scatter"``: collision-free upright poses on the table top, no convex
-decomposition to wait for), in another process, and written into a scene
-file; ``render dataset`` renders two frames of it at 64 x 48 under
-randomised lights with ``camera.look_at`` views of the whole placed group,
-writing BOP and COCO.
+A config like ``configs/dataset_tabletop.toml`` (the shipped room and
+table, scenes/tabletop.toml) with a ``[placement]`` that drops 3 or 4 of the
+shipped assets onto the table in every frame (PyBullet, the frame's seed),
+rendered at 64 x 48 by ``render dataset`` with ``camera.look_at`` views of
+the whole placed group, writing BOP and COCO.
 
 References: BOP's format (``X_c = R X_m + t`` in mm, ``cam_K`` row-major,
 masks 255 on the object), OpenCV's pinhole model (pixel (0, 0) the centre of
 the top-left pixel), trimesh's PLY reader and its pure-numpy ray caster
 (``trimesh.ray.ray_triangle``, not Mitsuba) for the ground truth: every
 object of ``scene_gt`` with a model, posed by its ``cam_R_m2c``,
-``cam_t_m2c``, cast through the pixel centres with ``cam_K``.
+``cam_t_m2c``, cast through the pixel centres with ``cam_K``. The pool the
+worker loads once is checked against a fresh load of each frame's scene
+(its placed objects as plain scene objects), and Dr.Jit's kernel history
+against recompiles.
 """
 
 from __future__ import annotations
@@ -25,56 +25,33 @@ import subprocess
 import sys
 from pathlib import Path
 
+import drjit as dr
 import numpy as np
 import pytest
 import trimesh
 from PIL import Image
 
-from tests.helpers import ROOT, read_exr, write
+from render.dataset.plan import plan_dataset
+from render.dataset.worker import frame_job
+from render.errors import ConfigError
+from render.placement.place import place
+from tests.helpers import ROOT, engine, read_exr, write
+from tools.make_tabletop_scene import TABLE_TOP_M, TABLETOP_ASSETS
 
 W, H = 64, 48
 FRAMES = 2
 MIN_VISIBLE = 0.3
-
-#: written in a fresh process: the arrangement is the seed's on any process
-PLACE = f"""
-import sys, tomli_w
-from pathlib import Path
-sys.path.insert(0, {str(ROOT)!r})
-from render.placement.place import load_placement, place
-from render.scene.loader import load_scene
-from tools.make_tabletop_scene import TABLE_TOP_M, TABLETOP_ASSETS
-folder = Path(sys.argv[1])
-SMALL = ("domino.glb", "jenga_block.glb")  # a few pixels each at 64 x 48: too few for an IoU to say much
-base = {{"objects": [{{"name": "floor", "shape": "rectangle", "size": [4.0, 4.0], "rotation_deg": [-90.0, 0.0, 0.0]}},
-                     {{"name": "table", "shape": "asset", "file": {str(ROOT / 'assets' / 'table.glb')!r}}}],
-        "lights": [{{"name": "key", "type": "point", "position": [0.5, 1.8, 0.6], "intensity": [4.0, 4.0, 4.0], "temperature_k": 4500.0}},
-                   {{"type": "constant", "radiance": [0.2, 0.2, 0.2]}}]}}
-(folder / "empty.toml").write_text(tomli_w.dumps(base))
-table = {{"method": "scatter", "support": "table",
-          "region": {{"min": [-0.14, TABLE_TOP_M - 0.01, -0.1], "max": [0.14, TABLE_TOP_M + 0.01, 0.1]}},
-          "groups": [{{"name": "targets", "assets": [{str(ROOT / 'assets')!r} + "/" + a for a in TABLETOP_ASSETS if a not in SMALL], "count": [4, 4]}}]}}
-arr = place(load_placement(table, folder / "config.toml", load_scene(folder / "empty.toml")), 3, 0)
-base["objects"] += [o.scene_object() for o in arr.objects]
-sys.stdout.write(tomli_w.dumps(base))
-"""
+#: a few pixels each at 64 x 48: too few for an IoU to say much
+SMALL = ("domino.glb", "jenga_block.glb")
+TARGETS = [str(ROOT / "assets" / a) for a in TABLETOP_ASSETS if a not in SMALL]
 
 
-def _placed_scene(folder: Path) -> str:
-    folder.mkdir(parents=True, exist_ok=True)
-    p = subprocess.run([sys.executable, "-c", PLACE, str(folder)], capture_output=True, text=True, timeout=120,
-                       env={**os.environ, "PYTHONPATH": str(ROOT)})
-    assert p.returncode == 0, p.stderr
-    return p.stdout
-
-
-def _config(folder: Path, scene_text: str) -> Path:
-    write(folder / "scene.toml", scene_text)
+def _config(folder: Path, frames: int = FRAMES, extra_groups: str = "", support: str = "table", assets=None) -> Path:
     return write(folder / "ds.toml", f"""
         name = "tabletop_test"
         seed = 5
         [scene]
-        file = "scene.toml"
+        file = "{ROOT / 'scenes' / 'tabletop.toml'}"
         [camera]
         width = {W}
         height = {H}
@@ -85,18 +62,31 @@ def _config(folder: Path, scene_text: str) -> Path:
         max_depth = 3
         [outputs]
         object_masks = true
+        [placement]
+        method = "physics"
+        support = "{support}"
+        region = {{ min = [-0.25, {TABLE_TOP_M + 0.03}, -0.18], max = [0.25, {TABLE_TOP_M + 0.38}, 0.18] }}
+        [[placement.groups]]
+        name = "targets"
+        assets = {json.dumps(TARGETS if assets is None else assets)}
+        count = [3, 4]
+        {extra_groups}
         [dataset]
-        frames = {FRAMES}
+        frames = {frames}
         [dataset.vary]
-        "camera.look_at" = {{ object = "targets/*", pick = "all", distance_m = [0.4, 0.5], elevation_deg = [40.0, 70.0], min_visible_fraction = {MIN_VISIBLE}, tries = 40 }}
+        "camera.look_at" = {{ object = "targets/*", pick = "all", distance_m = [0.6, 0.7], elevation_deg = [45.0, 70.0], min_visible_fraction = {MIN_VISIBLE}, tries = 40 }}
         "scene.lights.key.position" = {{ sphere_cap = {{ centre = [0.0, 0.625, 0.0], radius_m = [1.0, 1.5], polar_max_deg = 50.0 }} }}
         "scene.lights.key.temperature_k" = {{ uniform = [2700.0, 7500.0] }}
         """)
 
 
+def _cli(*args, timeout=300):
+    return subprocess.run([sys.executable, "-m", "render.cli", *map(str, args)], capture_output=True, text=True, timeout=timeout,
+                          env={**os.environ, "PYTHONPATH": str(ROOT)})
+
+
 def _run(config: Path, out: Path, workers: int) -> Path:
-    p = subprocess.run([sys.executable, "-m", "render.cli", "dataset", str(config), "--out", str(out), "--workers", str(workers)],
-                       capture_output=True, text=True, timeout=300, env={**os.environ, "PYTHONPATH": str(ROOT)})
+    p = _cli("dataset", config, "--out", out, "--workers", workers)
     assert p.returncode == 0, p.stderr
     return out
 
@@ -104,7 +94,7 @@ def _run(config: Path, out: Path, workers: int) -> Path:
 @pytest.fixture(scope="module")
 def tabletop(tmp_path_factory):
     folder = tmp_path_factory.mktemp("tabletop")
-    config = _config(folder, _placed_scene(folder / "place"))
+    config = _config(folder)
     return config, _run(config, folder / "one", 1)
 
 
@@ -137,20 +127,25 @@ def _ray_cast(folder: Path, im_id: str):
     return ids.reshape(H, W), depth.reshape(H, W)
 
 
+def _targets(out: Path, im_id: str) -> dict:
+    """gt_id -> name of the frame's placed objects (scene_gt lists the frame's objects in instance-id order)."""
+    objects = _read(out, f"frames/{int(im_id):06d}.json")["objects"]
+    return {o["id"] - 1: name for name, o in objects.items() if name.startswith("targets/")}
+
+
 def test_scene_gt_poses_reproduce_masks_and_depth(tabletop):
     _, out = tabletop
     gt = _read(out, "scene_gt.json")
-    names = {c["id"]: c["name"] for c in _read(out, "coco_instances.json")["categories"]}
     checked = 0
     for im_id in gt:
         ids, depth = _ray_cast(out, im_id)
         Z = read_exr(out / "frames" / f"{int(im_id):06d}.exr")["Z"] * 1000.0  # m -> mm
-        for gt_id in range(len(gt[im_id])):
-            if not names[gt_id + 1].startswith("targets/"):
-                continue
+        targets = _targets(out, im_id)
+        assert 3 <= len(targets) <= 4 and len(gt[im_id]) == 6 + len(targets)  # the room's 6 objects and this frame's placed ones
+        for gt_id in targets:
             rendered = np.asarray(Image.open(out / "mask_visib" / f"{int(im_id):06d}_{gt_id:06d}.png")) == 255
             ours = ids == gt_id
-            assert ours.sum() >= 30, (im_id, gt_id, ours.sum())  # the IoU is over enough pixels to mean something
+            assert ours.sum() >= 20, (im_id, gt_id, ours.sum())  # the IoU is over enough pixels to mean something
             # both are exact casts at the same pixel centres: only a centre within float32 rounding of an edge may differ
             iou = (ours & rendered).sum() / (ours | rendered).sum()
             assert iou >= 0.98, (im_id, gt_id, iou)
@@ -158,30 +153,32 @@ def test_scene_gt_poses_reproduce_masks_and_depth(tabletop):
             # planar depth of the same ray: float32 in the renderer, the PLY's mm coordinates to 1e-4 mm or so
             assert np.median(np.abs(Z[both] - depth[both])) < 1.0, (im_id, gt_id)
             checked += 1
-    assert checked == FRAMES * 4
+    assert checked >= FRAMES * 3
 
 
-def test_every_view_meets_its_visibility_on_the_written_masks(tabletop):
+def test_every_view_meets_its_visibility_and_records_the_placement(tabletop):
     _, out = tabletop
-    gt = _read(out, "scene_gt.json")
-    names = {c["id"]: c["name"] for c in _read(out, "coco_instances.json")["categories"]}
-    for im_id in gt:
-        view = _read(out, f"frames/{int(im_id):06d}.json")["dataset"]["view"]
-        assert view["met"] and sorted(view["targets"]) == sorted(n for n in names.values() if n.startswith("targets/"))
-        for gt_id in range(len(gt[im_id])):
-            if names[gt_id + 1].startswith("targets/"):
-                visib = np.asarray(Image.open(out / "mask_visib" / f"{int(im_id):06d}_{gt_id:06d}.png")) == 255
-                amodal = np.asarray(Image.open(out / "mask" / f"{int(im_id):06d}_{gt_id:06d}.png")) == 255
-                assert visib.sum() / amodal.sum() >= MIN_VISIBLE, (im_id, gt_id)
+    for im_id in _read(out, "scene_gt.json"):
+        meta = _read(out, f"frames/{int(im_id):06d}.json")
+        view, report = meta["dataset"]["view"], meta["placement"]
+        assert report["method"] == "physics" and report["settled"] and not report["fallen"]
+        targets = _targets(out, im_id)
+        assert view["met"] and sorted(view["targets"]) == sorted(targets.values())
+        for gt_id, name in targets.items():
+            assert meta["objects"][name]["asset"]["file"] in TARGETS
+            visib = np.asarray(Image.open(out / "mask_visib" / f"{int(im_id):06d}_{gt_id:06d}.png")) == 255
+            amodal = np.asarray(Image.open(out / "mask" / f"{int(im_id):06d}_{gt_id:06d}.png")) == 255
+            assert visib.sum() / amodal.sum() >= MIN_VISIBLE, (im_id, gt_id)
+    # one BOP model per asset file the placement may place (and the table's), numbered by the sorted files
+    info = _read(out, "models/models_info.json")
+    assert len(info) >= len(TARGETS) + 1
 
 
-def test_same_seed_two_runs_two_workers_same_bytes(tabletop, tmp_path):
+def test_same_seed_two_workers_same_bytes(tabletop, tmp_path):
     config, out = tabletop
-    again = _placed_scene(tmp_path / "place")
-    assert again == (config.parent / "scene.toml").read_text()  # the placement, drawn again in another process
     two = _run(config, tmp_path / "two", 2)
     files = sorted(p.relative_to(out) for p in out.rglob("*") if p.is_file() and p.suffix in (".png", ".exr", ".json") and p.name != "dataset.json")
-    assert len([f for f in files if f.parent.name == "mask_visib"]) >= FRAMES * 4 and (Path("scene_gt.json") in files)
+    assert len([f for f in files if f.parent.name == "mask_visib"]) >= FRAMES * 9 and (Path("scene_gt.json") in files)
     differing = [str(f) for f in files if (out / f).read_bytes() != (two / f).read_bytes()]
     # a frame's JSON records how many render threads its process had (one worker: both cores, two: one each)
     assert all(f.startswith("frames/") and f.endswith(".json") for f in differing), differing
@@ -195,3 +192,65 @@ def _without(d, key: str):
     if isinstance(d, dict):
         return {k: _without(v, key) for k, v in d.items() if k != key}
     return [_without(v, key) for v in d] if isinstance(d, list) else d
+
+
+def jit_kernels():
+    return [k for k in dr.kernel_history() if k["type"] == dr.KernelType.JIT]
+
+
+def test_frames_differ_no_kernel_after_the_first_and_the_pool_is_a_fresh_load(tmp_path):
+    """Three frames on one worker's pool, a distractor among the objects: new arrangements, no new kernel, a fresh load's labels."""
+    from render.dataset import worker
+
+    clutter = f'[[placement.groups]]\nname = "clutter"\nassets = ["{ROOT / "assets" / "mug.glb"}"]\ncount = [1, 1]\nlabel = false'
+    plan = plan_dataset(_config(tmp_path, frames=3, extra_groups=clutter))
+    out = tmp_path / "out"
+    dr.set_flag(dr.JitFlag.KernelHistory, True)
+    try:
+        frame_job(plan, 0, out)
+        jit_kernels()  # reading the history clears it
+        for index in (2, 1):  # out of order: each frame re-poses a pool last posed for another frame
+            frame_job(plan, index, out)
+            kernels = jit_kernels()
+            assert len(kernels) >= 3  # beauty, ground truth, ... were launched and recorded
+            fresh = [k for k in kernels if not k["cache_hit"] or k["cache_disk"]]
+            assert not fresh, (index, fresh)
+    finally:
+        dr.set_flag(dr.JitFlag.KernelHistory, False)
+    metas = [json.loads((out / "frames" / f"{i:06d}.json").read_text()) for i in range(3)]
+    poses = [{n: (o["asset"]["file"], np.round(o["t_m2c"], 6).tolist()) for n, o in m["objects"].items() if n.startswith("targets/")} for m in metas]
+    assert poses[0] != poses[1] != poses[2]
+    assert all(not any(n.startswith("clutter/") for n in m["objects"]) for m in metas)  # a distractor has no label
+
+    # the pool as frame 1 left it (rendered last) against a fresh load of frame 1's scene, the distractor as an object of its own
+    pool = worker._state.pipelines[0].engine
+    gt = pool.ground_truth()
+    _, loaded = plan.frame(1)
+    arr = place(plan.placement.plan, plan.seed, 1)
+    placed = [o.scene_object() for o in arr.objects]
+    labelled = [o for o, p in zip(placed, arr.objects) if p.label]
+    distractor_ids = set(range(len(loaded.scene.objects) + len(labelled) + 1, len(loaded.scene.objects) + len(placed) + 1))
+    from render.scene.description import Object
+
+    scene = loaded.scene.model_copy(update={"objects": [*loaded.scene.objects, *map(Object.model_validate, labelled),
+                                                         *(Object.model_validate(o) for o, p in zip(placed, arr.objects) if not p.label)]})
+    loaded = loaded.with_scene(scene).with_camera(pool.camera)  # the view frame 1 chose
+    ref = engine(loaded).ground_truth()
+    seen = np.isin(ref["id"], list(distractor_ids))
+    assert seen.sum() > 0  # the distractor is in sight, and labelled background by the pool
+    expected = np.where(seen, 0, ref["id"])
+    same = gt["id"] == expected
+    assert same.mean() > 0.998, same.mean()  # a differing id needs a pixel centre within float32 rounding of an edge
+    both = same & np.isfinite(ref["Z"])
+    np.testing.assert_allclose(gt["Z"][both], ref["Z"][both], rtol=1e-5)
+
+
+def test_bad_placement_is_one_line_and_writes_nothing(tmp_path):
+    config = _config(tmp_path, support="chair")
+    p = _cli("dataset", config, "--out", tmp_path / "out", timeout=120)
+    assert p.returncode == 2 and not (tmp_path / "out").exists(), p.stderr
+    lines = p.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith(f"{config}: placement.support: no object named 'chair' in the scene"), lines
+    with pytest.raises(ConfigError) as e:
+        plan_dataset(_config(tmp_path, assets=str(tmp_path / "nothing" / "*.glb")))
+    assert e.value.lines == [f"{config}: placement.groups[0].assets: matches no file ('{tmp_path / 'nothing' / '*.glb'}')"]

@@ -253,12 +253,12 @@ def _write_labels(root: Path, views: list[dict], suffix: str, scene=None) -> lis
     return []
 
 
-def _write_models(root: Path, records: list[dict], scene) -> list[str]:
+def _write_models(root: Path, records: list[dict], scene, unmodelled=()) -> list[str]:
     """BOP's ``models/obj_<id>.ply`` and ``models/models_info.json`` of the scene's polygonal objects."""
     from ..labels import bop, geometry
 
     varied = {key[len("scene.objects."):-len(".scale")] for r in records for key in r.get("sampled", {})
-              if key.startswith("scene.objects.") and key.endswith(".scale")}
+              if key.startswith("scene.objects.") and key.endswith(".scale")} | set(unmodelled)
     info = {}
     ids = bop.obj_ids(_known(scene))
     for obj in scene.objects:
@@ -273,7 +273,7 @@ def _write_models(root: Path, records: list[dict], scene) -> list[str]:
     return [f"models/: no model of {', '.join(skipped)}: its scale varies between frames, and a BOP model is one shape"] if skipped else []
 
 
-def write_exports(root: Path, records: list[dict], scene=None) -> list[str]:
+def write_exports(root: Path, records: list[dict], scene=None, unmodelled=()) -> list[str]:
     """Write ``transforms.json``, ``colmap/*.txt``, BOP's and COCO's files for ``records``.
 
     Parameters
@@ -286,6 +286,8 @@ def write_exports(root: Path, records: list[dict], scene=None) -> list[str]:
         The dataset's scene (its first frame's, with a placement's pool of
         every asset file it may place): BOP's ``models/`` of its polygonal
         objects and the ``obj_id`` of each asset file (:mod:`render.labels.bop`).
+    unmodelled : iterable of str
+        Objects of ``scene`` that get no model (a placed group's files drawn at a range of scales).
 
     Returns
     -------
@@ -295,7 +297,7 @@ def write_exports(root: Path, records: list[dict], scene=None) -> list[str]:
     root = Path(root)
     if not records:
         return []
-    notes = _write_models(root, records, scene) if scene is not None else []
+    notes = _write_models(root, records, scene, unmodelled) if scene is not None else []
     records = [v for r in records for v in views(r)]  # a rig's frame is one image per camera
     for name in dict.fromkeys(r["rig_camera"] for r in records):  # BOP: one scene per camera
         mine = [r for r in records if r["rig_camera"] == name]

@@ -77,6 +77,31 @@ class Pool:
         return {"name": slot.name, "shape": "asset", "file": str(slot.file), "units": slot.units,
                 "position": list(self.park), "scale": PARK_SCALE}
 
+    def models_scene(self, scene) -> tuple:
+        """``scene`` with one object of every file the placement may place, at its group's scale: BOP's ``models/``.
+
+        Returns
+        -------
+        scene : render.scene.description.Scene
+        unmodelled : set of str
+            The added objects of groups whose ``scale`` is a range: a BOP
+            model is one shape in the model frame, scale included
+            (:mod:`render.labels.geometry`), so their files get none (they
+            still number the files' ``obj_id``).
+        """
+        from ..scene.description import Object
+
+        first, unmodelled = {}, set()
+        for s in self.slots:
+            first.setdefault((s.group, s.file), s)
+        objects = []
+        for s in first.values():
+            lo, hi = next(g for g in self.plan.spec.groups if g.name == s.group).scale_range()
+            objects.append(Object.model_validate({**self.parked(s), "position": [0.0, 0.0, 0.0], "scale": lo}))
+            if lo != hi:
+                unmodelled.add(s.name)
+        return scene.model_copy(update={"objects": [*scene.objects, *objects]}), unmodelled
+
     def load_scene(self, scene):
         """``scene`` (the scene file's objects) with every slot appended, parked: what a worker loads."""
         from ..scene.description import Object

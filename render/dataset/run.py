@@ -252,7 +252,7 @@ def run_dataset(config: str | Path, out: Path | None, workers: int = 1, schedule
             records = folder.finish(finished)
             from .exporters import write_exports
 
-            summary.notes = write_exports(out, records, _models_scene(plan) if records else None)
+            summary.notes = write_exports(out, records, *(_models_scene(plan) if records else (None, ())))
             if plan.cameras:  # the rig's geometry is the same in every frame: its intrinsics and relative poses
                 from ..io.metadata import write_json
                 from ..rig import rig_json
@@ -280,8 +280,8 @@ def _remove_empty(folder: Path) -> None:
         pass
 
 
-def _models_scene(plan):
-    """The scene whose objects get BOP models: frame 0's, with a placement's pool (every asset file it may place)."""
+def _models_scene(plan) -> tuple:
+    """The scene whose objects get BOP models (frame 0's, with every asset file a placement may place) and those that get none."""
     scene = plan.frame(0)[1].scene
     pool = getattr(plan, "placement", None)  # a sequence's plan has none
-    return pool.load_scene(scene) if pool is not None and scene is not None else scene
+    return pool.models_scene(scene) if pool is not None and scene is not None else (scene, ())

@@ -66,6 +66,13 @@ def _config(folder: Path, frames: int = FRAMES, extra_groups: str = "", support:
         method = "physics"
         support = "{support}"
         region = {{ min = [-0.25, {TABLE_TOP_M + 0.03}, -0.18], max = [0.25, {TABLE_TOP_M + 0.38}, 0.18] }}
+        [placement.decomposition]  # the shipped config's: one cache for both
+        threshold = 0.1
+        resolution = 500
+        preprocess_resolution = 30
+        mcts_iterations = 20
+        mcts_nodes = 10
+        mcts_max_depth = 2
         [[placement.groups]]
         name = "targets"
         assets = {json.dumps(TARGETS if assets is None else assets)}
@@ -121,7 +128,7 @@ def _ray_cast(folder: Path, im_id: str):
             rows = rows[(u.ravel() >= lo[0]) & (u.ravel() <= hi[0]) & (v.ravel() >= lo[1]) & (v.ravel() <= hi[1])]
         caster = trimesh.ray.ray_triangle.RayMeshIntersector(trimesh.Trimesh(X, m.faces, process=False))
         _, hit, where = caster.intersects_id(np.zeros((len(rows), 3)), rays[rows], multiple_hits=True, return_locations=True)
-        for r, z in zip(rows[hit], where[:, 2]):
+        for r, z in zip(rows[hit], np.reshape(where, (-1, 3))[:, 2]):  # no hit: trimesh's empty locations are 1-D
             if z < depth[r]:
                 ids[r], depth[r] = gt_id, z
     return ids.reshape(H, W), depth.reshape(H, W)

@@ -31,6 +31,7 @@ import pytest
 import trimesh
 from PIL import Image
 
+from render.dataset.placed import PARK_SCALE
 from render.dataset.plan import plan_dataset
 from render.dataset.worker import frame_job
 from render.errors import ConfigError
@@ -211,6 +212,8 @@ def test_frames_differ_no_kernel_after_the_first_and_the_pool_is_a_fresh_load(tm
 
     clutter = f'[[placement.groups]]\nname = "clutter"\nassets = ["{ROOT / "assets" / "mug.glb"}"]\ncount = [1, 1]\nlabel = false'
     plan = plan_dataset(_config(tmp_path, frames=3, extra_groups=clutter))
+    # 4 copies of each target file (repeat, count's hi), 1 of the clutter's, all loaded parked
+    assert len(plan.placement.slots) == 4 * len(TARGETS) + 1
     out = tmp_path / "out"
     dr.set_flag(dr.JitFlag.KernelHistory, True)
     try:
@@ -242,7 +245,8 @@ def test_frames_differ_no_kernel_after_the_first_and_the_pool_is_a_fresh_load(tm
     scene = loaded.scene.model_copy(update={"objects": [*loaded.scene.objects, *map(Object.model_validate, labelled),
                                                          *(Object.model_validate(o) for o, p in zip(placed, arr.objects) if not p.label)]})
     loaded = loaded.with_scene(scene).with_camera(pool.camera)  # the view frame 1 chose
-    ref = engine(loaded).ground_truth()
+    ref_engine = engine(loaded)
+    ref = ref_engine.ground_truth()
     seen = np.isin(ref["id"], list(distractor_ids))
     assert seen.sum() > 0  # the distractor is in sight, and labelled background by the pool
     expected = np.where(seen, 0, ref["id"])
@@ -250,6 +254,10 @@ def test_frames_differ_no_kernel_after_the_first_and_the_pool_is_a_fresh_load(tm
     assert same.mean() > 0.998, same.mean()  # a differing id needs a pixel centre within float32 rounding of an edge
     both = same & np.isfinite(ref["Z"])
     np.testing.assert_allclose(gt["Z"][both], ref["Z"][both], rtol=1e-5)
+    # the parked copies (scaled by PARK_SCALE inside the table top) do not grow the scene's bounds
+    assert PARK_SCALE <= 1e-6 and len(plan.placement.slots) > len(arr.objects)
+    for a, b in ((pool.scene.bbox().min, ref_engine.scene.bbox().min), (pool.scene.bbox().max, ref_engine.scene.bbox().max)):
+        np.testing.assert_allclose(np.array(a), np.array(b), atol=1e-6)
 
 
 def test_bad_placement_is_one_line_and_writes_nothing(tmp_path):

@@ -41,6 +41,7 @@ import pytest
 
 from render.api import load_config
 from render.config import validate_frame
+from render.errors import ConfigError
 from render.seeds import FrameSeeds
 from render.validation import read_toml
 from tests.helpers import ROOT, engine
@@ -55,14 +56,19 @@ SCENES = sorted(p for p in (ROOT / "scenes").iterdir() if p.suffix in (".toml", 
 def config_cameras() -> dict:
     """Scene file (resolved) -> CameraModel of the first frame config (sorted by name) that renders it.
 
-    Dataset configs (a ``[dataset]`` table) are left out: their camera may be
-    drawn per frame.
+    Dataset configs (a ``[dataset]`` table) come last, for a scene no other
+    config renders, and only when their ``[camera]`` is a frame of its own:
+    their camera may be drawn per frame.
     """
     cams = {}
-    for path in sorted((ROOT / "configs").glob("*.toml")):
-        if "dataset" in read_toml(path):
-            continue
-        loaded = load_config(path)
+    paths = sorted((ROOT / "configs").glob("*.toml"))
+    for path in [p for p in paths if "dataset" not in read_toml(p)] + [p for p in paths if "dataset" in read_toml(p)]:
+        try:
+            loaded = load_config(path)
+        except ConfigError:
+            if "dataset" in read_toml(path):  # a pose left to the dataset's orbit or views
+                continue
+            raise
         cams.setdefault(Path(loaded.cfg.scene.file).resolve(), loaded.camera)
     return cams
 

@@ -31,6 +31,7 @@ import pytest
 import trimesh
 from PIL import Image
 
+from render.api import render_frame
 from render.dataset.placed import PARK_SCALE
 from render.dataset.plan import plan_dataset
 from render.dataset.worker import frame_job
@@ -57,6 +58,8 @@ def _config(folder: Path, frames: int = FRAMES, extra_groups: str = "", support:
         width = {W}
         height = {H}
         fx = 60.0
+        position = [0.0, 1.3, 0.7]  # render image's; the views replace it
+        look_at = [0.0, 0.625, 0.0]
         up = [0.0, 1.0, 0.0]
         [render]
         spp = 4
@@ -207,7 +210,8 @@ def jit_kernels():
 
 
 def test_frames_differ_no_kernel_after_the_first_and_the_pool_is_a_fresh_load(tmp_path):
-    """Three frames on one worker's pool, a distractor among the objects: new arrangements, no new kernel, a fresh load's labels."""
+    """Three frames on one worker's pool, a distractor among the objects: new arrangements, no new kernel, a fresh load's labels;
+    ``render image`` of the config renders frame 0's arrangement."""
     from render.dataset import worker
 
     clutter = f'[[placement.groups]]\nname = "clutter"\nassets = ["{ROOT / "assets" / "mug.glb"}"]\ncount = [1, 1]\nlabel = false'
@@ -254,6 +258,18 @@ def test_frames_differ_no_kernel_after_the_first_and_the_pool_is_a_fresh_load(tm
     assert same.mean() > 0.998, same.mean()  # a differing id needs a pixel centre within float32 rounding of an edge
     both = same & np.isfinite(ref["Z"])
     np.testing.assert_allclose(gt["Z"][both], ref["Z"][both], rtol=1e-5)
+    # render image of the config: frame 0 of the same placement (from the [camera] pose), the same objects where frame 0 has them
+    image = render_frame(tmp_path / "ds.toml").metadata
+    assert image["placement"] == metas[0]["placement"]
+
+    def world(meta):
+        R, t = np.asarray(meta["camera"]["R"]), np.asarray(meta["camera"]["t"])
+        return {n: (o["asset"]["file"], R.T @ (np.asarray(o["t_m2c"]) - t)) for n, o in meta["objects"].items() if n.startswith("targets/")}
+
+    ours, theirs = world(image), world(metas[0])
+    assert ours.keys() == theirs.keys()
+    for name, (file, p) in ours.items():
+        assert file == theirs[name][0] and np.allclose(p, theirs[name][1], atol=1e-9), name
     # the parked copies (scaled by PARK_SCALE inside the table top) do not grow the scene's bounds
     assert PARK_SCALE <= 1e-6 and len(plan.placement.slots) > len(arr.objects)
     for a, b in ((pool.scene.bbox().min, ref_engine.scene.bbox().min), (pool.scene.bbox().max, ref_engine.scene.bbox().max)):

@@ -4,8 +4,7 @@ The room (a floor and four walls, principled materials the dataset
 recolours), the table (``assets/table.glb``, its top 0.625 m high), a key
 and a fill light and a dim ambient term. The objects on the table are not
 in the scene: ``configs/dataset_tabletop.toml``'s ``[placement]`` drops
-them onto it in every frame (docs/placement.md); :data:`TABLETOP_ASSETS`
-and :data:`REGION` are what it drops and where from.
+them onto it in every frame (docs/placement.md).
 
 Usage
 -----
@@ -21,11 +20,8 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-#: the shipped assets small enough to lie several to a table (docs/assets.md)
-TABLETOP_ASSETS = ["blob_000.glb", "blob_001.glb", "blob_002.glb", "domino.glb", "jenga_block.glb", "mug.glb", "ring.glb"]
+#: the height of the shipped table's top (m): the placement's region starts above it
 TABLE_TOP_M = 0.625
-#: where the start poses lie: over the middle of the 1.5 m x 1.0 m table top
-REGION = {"min": [-0.4, TABLE_TOP_M + 0.03, -0.28], "max": [0.4, TABLE_TOP_M + 0.35, 0.28]}
 
 
 def room(rel: str) -> dict:

@@ -38,14 +38,13 @@ from render.dataset.worker import frame_job
 from render.errors import ConfigError
 from render.placement.place import place
 from tests.helpers import ROOT, engine, read_exr, write
-from tools.make_tabletop_scene import TABLE_TOP_M, TABLETOP_ASSETS
+from tools.make_tabletop_scene import TABLE_TOP_M
 
 W, H = 64, 48
 FRAMES = 2
 MIN_VISIBLE = 0.3
-#: a few pixels each at 64 x 48: too few for an IoU to say much
-SMALL = ("domino.glb", "jenga_block.glb")
-TARGETS = [str(ROOT / "assets" / a) for a in TABLETOP_ASSETS if a not in SMALL]
+#: the shipped config's files (configs/dataset_tabletop.toml)
+TARGETS = [str(ROOT / "assets" / a) for a in ("blob_000.glb", "blob_001.glb", "blob_002.glb", "mug.glb", "ring.glb")]
 
 
 def _config(folder: Path, frames: int = FRAMES, extra_groups: str = "", support: str = "table", assets=None) -> Path:

@@ -117,9 +117,8 @@ def _park_point(plan) -> tuple:
     centre = 0.5 * (lo + hi)
     if plan.support is not None:
         top = max(hi[1], float(plan.support.mesh.vertices[:, 1].max())) + 1.0
-        hit = ray_down(plan.support.mesh, np.array([centre[0], top, centre[2]]))
-        if hit is not None:  # load_placement checked that this vertical meets it
-            centre[1] = hit[0] - PARK_DEPTH_M
+        # load_placement checked that this vertical meets the support
+        centre[1] = ray_down(plan.support.mesh, np.array([centre[0], top, centre[2]]))[0] - PARK_DEPTH_M
     return tuple(float(v) for v in centre)
 
 

@@ -670,7 +670,7 @@ class Engine:
         from .scene_builder import shape_key
 
         key = shape_key(iid)
-        out = {f"{key}_group": self._groups[key]} if key in self._groups else {}  # under the id the scene dict gives it
+        out = {f"{key}_group": self._groups[key]} if key in self._groups else {}
         out.update({k: s for k, s in shapes.items() if k == key or emitter_instance(k) == iid})
         return out
 

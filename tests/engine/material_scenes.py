@@ -15,6 +15,13 @@ import numpy as np
 from render.engine.setup import start
 
 mi = start()
+VARIANT = mi.variant()
+
+
+def _rgb() -> None:
+    """Back to the RGB variant: a test of another module in this process (tests/engine/test_spectral.py) may have left the spectral one."""
+    if mi.variant() != VARIANT:
+        mi.set_variant(VARIANT)
 
 #: quad corners and their glTF texture coordinates (counter-clockwise from +z)
 POSITIONS = np.array([[-1, -1, 0], [1, -1, 0], [1, 1, 0], [-1, 1, 0]], np.float32)
@@ -23,6 +30,7 @@ UV_GLTF = np.array([[0, 1], [1, 1], [1, 0], [0, 0]], np.float32)
 
 def quad(bsdf: dict, emitter: dict | None = None, uv: np.ndarray = UV_GLTF) -> "mi.Mesh":
     """The quad as a Mitsuba mesh carrying ``uv`` (glTF convention) with ``bsdf`` (and ``emitter``)."""
+    _rgb()
     props = mi.Properties()
     props["bsdf"] = mi.load_dict(bsdf)
     if emitter is not None:
@@ -39,6 +47,7 @@ def quad(bsdf: dict, emitter: dict | None = None, uv: np.ndarray = UV_GLTF) -> "
 def render(shape, size: int = 8, spp: int = 4, lights: dict | None = None, integrator: str = "direct",
            seed: int = 0) -> np.ndarray:
     """Linear RGB radiance (size, size, 3) of ``shape`` (a mesh or a shape dict) seen head-on."""
+    _rgb()
     scene = {"type": "scene", "integrator": {"type": integrator},
              "sensor": {"type": "orthographic",
                         "to_world": mi.ScalarTransform4f().look_at(origin=[0, 0, 5], target=[0, 0, 0], up=[0, 1, 0]),

@@ -27,7 +27,8 @@ offsets and bounds checked). What is read, and how:
   (:func:`_material`); a primitive without a material gets the spec's
   default material (white, metallic 1, roughness 1).
 
-Images (Pillow) and generated tangents are computed in a thread pool while
+Images (8-bit RGB and RGBA PNG by libpng through imagecodecs, every other
+kind by Pillow) and generated tangents are computed in a thread pool while
 the meshes are read (both release the GIL); the result is the same as read
 in order. glTF is always metres (DESIGN.md), so the only ``units`` it
 takes is "m".
@@ -282,7 +283,7 @@ class _Reader:
 
     # ------------------------------------------------------------ images and textures
     def image(self, i: int, key: str) -> np.ndarray:
-        """Image ``i`` decoded by Pillow: uint8 (H, W, 3) RGB or (H, W, 4) RGBA, row 0 the top row (no alpha: opaque)."""
+        """Image ``i`` decoded (:func:`_png_pixels`, else Pillow): uint8 (H, W, 3) RGB or (H, W, 4) RGBA, row 0 the top row (no alpha: opaque)."""
         if i in self._pending:  # being decoded in a thread (decode_images)
             self._pending.pop(i).result()
         if i in self._images:
@@ -313,7 +314,10 @@ class _Reader:
         try:
             with warnings.catch_warnings():  # Pillow's decompression-bomb and palette warnings
                 warnings.simplefilter("ignore")
-                with Image.open(io.BytesIO(raw)) as im:
+                with Image.open(io.BytesIO(raw)) as im:  # the header only: Pillow checks the chunks before the pixels
+                    fast = _png_pixels(raw, im)
+                    if fast is not None:
+                        return fast
                     im.load()
                     if im.mode in ("I;16", "I;16B", "I", "F"):  # 16-bit greyscale: to 8 bits (glTF textures are 8-bit PNG/JPEG)
                         a = np.asarray(im, np.float64)
@@ -328,9 +332,10 @@ class _Reader:
     def decode_images(self):
         """Start decoding every image the materials use, in threads; returns the pool (``shutdown`` waits for it).
 
-        Pillow's decoders release the GIL, so the images decode while the
-        meshes are read. A problem with an image is left for :meth:`image`
-        to report at its first use (which names the material that uses it).
+        The decoders (libpng, Pillow's) release the GIL, so the images
+        decode while the meshes are read. A problem with an image is left for
+        :meth:`image` to report at its first use (which names the material
+        that uses it).
         """
         from concurrent.futures import ThreadPoolExecutor
 
@@ -455,6 +460,28 @@ def texture_transform(offset, rotation: float, scale) -> np.ndarray:
 
 def _reason(e: BaseException) -> str:
     return str(e).splitlines()[0] if str(e) else type(e).__name__
+
+
+def _png_pixels(raw: bytes, im) -> Optional[np.ndarray]:
+    """The pixels of an 8-bit RGB or RGBA PNG decoded by libpng (imagecodecs), else ``None`` (Pillow decodes it).
+
+    ``im`` is Pillow's image of ``raw`` opened but not loaded: its mode and
+    raw mode say which files these are, so that every other kind (palette,
+    grey, 16-bit, JPEG) keeps Pillow's conversions. libpng decodes the same
+    texels as Pillow at about twice its speed, with the GIL released; a
+    file it refuses is left to Pillow, whose message is the one reported.
+    An RGB file's ``tRNS`` colour key becomes an alpha channel in libpng and
+    is dropped, as Pillow's RGB mode drops it.
+    """
+    if im.format != "PNG" or im.mode not in ("RGB", "RGBA") or len(im.tile) != 1 or im.tile[0][3] != im.mode:  # [3]: the raw mode
+        return None
+    import imagecodecs
+
+    try:
+        pixels = imagecodecs.png_decode(raw)
+    except imagecodecs.PngError:
+        return None
+    return np.ascontiguousarray(pixels[:, :, :3]) if im.mode == "RGB" and pixels.shape[2] == 4 else pixels
 
 
 # ---------------------------------------------------------------- node tree

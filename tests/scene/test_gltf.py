@@ -247,3 +247,56 @@ def test_images_by_uri(where, tmp_path):
         doc["images"][0] = {"uri": "data:image/png;base64," + base64.b64encode(png_bytes(IMAGE[:, :, :3])).decode()}
     path.write_text(json.dumps(doc))
     np.testing.assert_array_equal(read_gltf(path).materials[0].base_color.data, IMAGE[:, :, :3])
+
+
+def _png_kinds() -> dict:
+    """PNG files of every colour type the reader meets, as bytes (Pillow's writer; imagecodecs' for 16-bit RGB)."""
+    import io
+
+    import imagecodecs
+    from PIL import Image
+
+    rgb = np.random.default_rng(3).integers(0, 256, (37, 23, 3), np.uint8)
+    rgba = np.dstack([rgb, rgb[:, :, :1] ^ 0x5A])
+
+    def save(img, **kw) -> bytes:
+        buf = io.BytesIO()
+        img.save(buf, format="PNG", **kw)
+        return buf.getvalue()
+
+    return {"rgb": save(Image.fromarray(rgb)), "rgba": save(Image.fromarray(rgba)),
+            "rgb_colour_key": save(Image.fromarray(rgb), transparency=tuple(int(c) for c in rgb[0, 0])),
+            "interlaced": save(Image.fromarray(rgba), interlace=1), "palette": save(Image.fromarray(rgb).quantize(7)),
+            "grey": save(Image.fromarray(rgb[:, :, 0])), "grey_alpha": save(Image.fromarray(rgba[:, :, [0, 3]], "LA")),
+            "rgb16": imagecodecs.png_encode(rgb.astype(np.uint16) * 257 + 3)}
+
+
+@pytest.mark.parametrize("kind", list(_png_kinds()))
+def test_png_texels_are_pillows_whichever_decoder_reads_them(kind, tmp_path):
+    """libpng reads 8-bit RGB and RGBA PNGs, Pillow the rest: either way the texels and alpha are Pillow's own decoding."""
+    import io
+    import json
+
+    from PIL import Image
+
+    raw = _png_kinds()[kind]
+    with Image.open(io.BytesIO(raw)) as im:
+        pillow = np.array(im if im.mode in ("RGB", "RGBA") else im.convert("RGBA"), np.uint8)
+    path = tmp_path / "a.gltf"
+    positions, faces, uv = quad()
+    b = Builder()
+    mat = b.material(alphaMode="BLEND", pbrMetallicRoughness={"baseColorTexture": {"index": b.image(IMAGE[:, :, :3])}})
+    b.node(name="q", mesh=b.mesh(positions, faces, material=mat, TEXCOORD_0=uv))
+    b.save(path, "external")
+    (tmp_path / "tex.png").write_bytes(raw)
+    doc = json.loads(path.read_text())
+    doc["images"][0] = {"uri": "tex.png"}
+    path.write_text(json.dumps(doc))
+    got = read_gltf(path).materials[0]
+    np.testing.assert_array_equal(got.base_color.data, pillow[:, :, :3])
+    opacity = got.opacity.data[:, :, 0] if isinstance(got.opacity, Texture) else np.full(pillow.shape[:2], got.opacity)
+    alpha = pillow[:, :, 3] / 255.0 if pillow.shape[2] == 4 else np.ones(pillow.shape[:2])
+    np.testing.assert_array_equal(opacity, alpha.astype(np.float32))
+    (tmp_path / "tex.png").write_bytes(raw[: len(raw) // 2])
+    with pytest.raises(AssetError, match=r"^images\[0\]: corrupt or truncated image \(image file is truncated"):
+        read_gltf(path)

@@ -187,7 +187,9 @@ class Asset:
     ----------
     file : Path
     sha256 : str
-        Of the file's bytes (the JSON's ``objects.<name>.asset.sha256``).
+        Of the file's bytes (the JSON's ``objects.<name>.asset.sha256``);
+        filled by :func:`render.scene.asset_import.read_asset`, empty from a
+        reader called directly.
     units : {"m", "cm", "mm"}
         The units the file was read in (already applied to the positions).
     parts : list of MeshPart

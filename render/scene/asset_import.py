@@ -12,13 +12,15 @@ suffix    reader
 Readers are imported when first used. A file is read once per (path, size,
 modification time, units): a dataset validates and renders every frame's
 scene, and each asset is decoded once. The :class:`Asset` carries the
-SHA-256 of the file's bytes (the frame's JSON records it).
+SHA-256 of the file's bytes (the frame's JSON records it), taken here in a
+thread while the reader reads (the readers leave it empty).
 """
 
 from __future__ import annotations
 
 import hashlib
 import importlib
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 from .asset_data import Asset, AssetError
@@ -80,8 +82,10 @@ def read_asset(path: str | Path, units: str = "m") -> Asset:
                 raise
             raise AssetError(f"{path.suffix} assets are not supported yet (no reader {module})")
         try:
-            asset = read(path, units)
-            asset.sha256 = asset.sha256 or sha256_of(path)
+            with ThreadPoolExecutor(max_workers=1) as pool:
+                digest = pool.submit(sha256_of, path)  # hashlib releases the GIL: the file is hashed while it is read
+                asset = read(path, units)
+                asset.sha256 = digest.result()
             _cache[key] = asset
         except OSError as e:
             raise AssetError(f"cannot be read ({e.strerror or e})")

@@ -247,15 +247,16 @@ class _Reader:
             need = offset + stride * (count - 1) + element
             if need > length:
                 raise AssetError(f"{akey}: {count} elements need {need} bytes of bufferViews[{acc.bufferView}], which has {length}")
-            out = np.ndarray((count, width), dtype, buffer=data, offset=start + offset, strides=(stride, dtype.itemsize)).copy()
+            out = np.ndarray((count, width), dtype, buffer=data, offset=start + offset, strides=(stride, dtype.itemsize))
         if acc.sparse is not None:
+            out = out.copy()  # the buffer's bytes are read-only
             self._sparse(out, acc.sparse, akey)
         if acc.normalized:
             if dtype.kind == "f" or dtype.itemsize == 4:
                 raise AssetError(f"{akey}.normalized: only byte and short components are normalised")
             top = float(np.iinfo(dtype).max)
             return np.maximum(out.astype(np.float64) / top, -1.0)
-        return out.astype(np.float64) if dtype.kind == "f" else out
+        return out.astype(np.float64 if dtype.kind == "f" else dtype)  # a copy: the buffer's bytes are not kept
 
     def _sparse(self, out: np.ndarray, sparse, akey: str) -> None:
         """Apply a sparse accessor's substitutions to ``out`` in place."""
@@ -749,7 +750,7 @@ class _Materials:
         if pbr is not None and pbr.baseColorTexture is not None:
             rgba, fields = r.texture(pbr.baseColorTexture, f"{pkey}.baseColorTexture")
             out.base_color = _scaled(rgba[:, :, :3], base[:3], "srgb", fields)
-            alpha_tex = (rgba[:, :, 3:4] if rgba.shape[2] == 4 else np.full(rgba.shape[:2] + (1,), 255, np.uint8), fields)
+            alpha_tex = (rgba, fields)
         else:
             out.base_color = tuple(float(c) for c in base[:3])
         if pbr is not None and pbr.metallicRoughnessTexture is not None:
@@ -775,7 +776,12 @@ class _Materials:
             raise AssetError(f"{key}.alphaMode: {mode!r} is not OPAQUE, MASK or BLEND")
         if mode == "OPAQUE":
             return
-        alpha = factor if alpha_tex is None else alpha_tex[0].astype(np.float64) / 255.0 * factor
+        if alpha_tex is None:
+            alpha = factor
+        else:  # an image without alpha is opaque
+            rgba = alpha_tex[0]
+            texels = rgba[:, :, 3:4] if rgba.shape[2] == 4 else np.full(rgba.shape[:2] + (1,), 255, np.uint8)
+            alpha = texels.astype(np.float64) / 255.0 * factor
         if mode == "MASK":
             cutoff = self.r.number(mat.alphaCutoff, f"{key}.alphaCutoff", 0.5, 0.0)
             alpha = np.where(np.asarray(alpha) >= cutoff, 1.0, 0.0)
@@ -900,10 +906,11 @@ def _read(r: _Reader, path: Path, pool) -> Asset:
     if not parts:
         raise AssetError("no triangles: the default scene has no triangle primitives"
                          + (f" ({skipped} points or lines primitives skipped)" if skipped else ""))
+    made = [materials.get(m) for m in used]  # the images were decoded meanwhile; the tangents may still be being generated
     for part in parts:
         if part.tangents is not None and not isinstance(part.tangents, np.ndarray):  # generated in a thread
             part.tangents = part.tangents.result()
-    asset = Asset(file=path, sha256="", units="m", parts=parts, materials=[materials.get(m) for m in used])  # images decoded meanwhile
+    asset = Asset(file=path, sha256="", units="m", parts=parts, materials=made)
     _check_extent(asset)
     asset.lights = punctual_lights(r, nodes)
     return asset

@@ -70,7 +70,6 @@ import numpy as np
 
 from .asset_data import Asset, AssetError, MeshPart, PrincipledMaterial, Texture
 from .asset_files import check_geometry, fan, load_texture, srgb_to_linear, units_scale
-from .asset_import import sha256_of
 from .assets import obj_problem
 
 #: MTL map options and the number of values each takes (``None``: 1 to 3 numbers)
@@ -116,7 +115,7 @@ def read_obj(path: str | Path, units: str = "m") -> Asset:
         index[mat_name] = len(materials)
         materials.append(library[mat_name])
     parts = _parts(geo, scale, index)
-    return Asset(file=path, sha256=sha256_of(path), units=units, parts=parts, materials=materials)
+    return Asset(file=path, sha256="", units=units, parts=parts, materials=materials)
 
 
 class _Refused(Exception):

@@ -34,7 +34,6 @@ import numpy as np
 
 from .asset_data import Asset, AssetError, MeshPart, PrincipledMaterial
 from .asset_files import check_geometry, fan, load_texture, srgb_to_linear, units_scale
-from .asset_import import sha256_of
 from .assets import _PLY_TYPES, _ply_header, ply_problem
 
 #: BOP's model file names
@@ -118,7 +117,7 @@ def read_ply(path: str | Path, units: str = "m") -> Asset:
         material.base_color = (1.0, 1.0, 1.0)
     part = MeshPart(name=path.stem, node=path.stem, node_to_asset=np.eye(4), positions=positions * scale, faces=faces,
                     normals=normals, uv0=uv, colors=colours, material=0)
-    return Asset(file=path, sha256=sha256_of(path), units=units, parts=[part], materials=[material],
+    return Asset(file=path, sha256="", units=units, parts=[part], materials=[material],
                  bop_obj_id=bop_obj_id(path))
 
 

@@ -9,9 +9,11 @@ files (the metallic-roughness one split into a roughness and a metallic
 PNG, as Mitsuba needs single-channel textures).
 
 (1) Load: ours is the whole import, cold: ``read_asset`` (GLB parse, accessors,
-three PNG decodes, the channel split, tangents generated for the normal
-map, as glTF asks when a file has none) + ``build_dict`` + ``mi.load_dict``
-of the scene, and the same with a file that carries its TANGENT attribute; the baseline is ``mi.load_dict`` of ``ply`` shapes and
+three PNG decodes, the channel split, the file's SHA-256; the tangents glTF
+asks for when a file has none are generated when first read, and the
+renderer reads none) + ``build_dict`` + ``mi.load_dict`` of the scene, and
+the same with a file that carries its TANGENT attribute (read, checked and
+transformed); the baseline is ``mi.load_dict`` of ``ply`` shapes and
 ``bitmap`` textures by file name with the same principled BSDF and normal
 map (Mitsuba reads and decodes the files itself). Fastest of ``--reps``
 interleaved runs each; the ratio ours / baseline (target <= 1.5).

@@ -133,6 +133,29 @@ class PrincipledMaterial:
     double_sided: bool = False
 
 
+class _OnFirstRead:
+    """A dataclass field that may be given a function of no arguments in place of its value: called when the field is first read.
+
+    For data that a reader offers but no renderer reads (generated
+    tangents): made only when something reads it, then kept. Two threads
+    reading it at once may both make it (the same array).
+    """
+
+    def __set_name__(self, owner, name: str):
+        self._slot = "_" + name
+
+    def __get__(self, obj, owner=None):
+        if obj is None:
+            return None  # the field's default
+        value = obj.__dict__[self._slot]
+        if callable(value):
+            value = obj.__dict__[self._slot] = value()
+        return value
+
+    def __set__(self, obj, value) -> None:
+        obj.__dict__[self._slot] = value
+
+
 @dataclass(eq=False)
 class MeshPart:
     """One triangle mesh of an asset (a glTF primitive, an OBJ material group, a PLY file).
@@ -159,7 +182,10 @@ class MeshPart:
         Texture coordinates, glTF convention.
     tangents : ndarray, shape (N, 4) or None
         Unit tangent (asset frame) and handedness w = +-1 (glTF; MikkTSpace
-        when the file had none and a normal map needs them).
+        when the file had none and a normal map needs them). A reader may
+        pass a function of no arguments that makes them: it is called when
+        the attribute is first read (the renderer reads none: Mitsuba's
+        ``normalmap`` builds its frame from the texture coordinates).
     colors : ndarray, shape (N, 3) or None
         Linear vertex colours (glTF COLOR_0, PLY), multiplying the base colour.
     material : int or None
@@ -174,7 +200,7 @@ class MeshPart:
     normals: Optional[np.ndarray] = None
     uv0: Optional[np.ndarray] = None
     uv1: Optional[np.ndarray] = None
-    tangents: Optional[np.ndarray] = None
+    tangents: Optional[np.ndarray] = _OnFirstRead()
     colors: Optional[np.ndarray] = None
     material: Optional[int] = None
 

@@ -22,15 +22,15 @@ offsets and bounds checked). What is read, and how:
   inverse transpose of the node's matrix.
 * Without ``NORMAL`` the mesh has none (the renderer shades it flat, as the
   spec asks); without ``TANGENT`` but with a normal map, tangents are
-  generated per vertex from the UVs (:func:`vertex_tangents`).
+  generated per vertex from the UVs (:func:`vertex_tangents`) when
+  :attr:`MeshPart.tangents` is first read (the renderer reads none).
 * The metallic-roughness material onto :class:`PrincipledMaterial`
   (:func:`_material`); a primitive without a material gets the spec's
   default material (white, metallic 1, roughness 1).
 
 Images (8-bit RGB and RGBA PNG by libpng through imagecodecs, every other
-kind by Pillow) and generated tangents are computed in a thread pool while
-the meshes are read (both release the GIL); the result is the same as read
-in order. glTF is always metres (DESIGN.md), so the only ``units`` it
+kind by Pillow) are decoded in a thread pool while the meshes are read (the
+decoders release the GIL); the result is the same as read in order. glTF is always metres (DESIGN.md), so the only ``units`` it
 takes is "m".
 Anything wrong with the file raises :class:`AssetError` with one line that
 names the place in the file (``meshes[0].primitives[1].indices: ...``).
@@ -40,6 +40,7 @@ from __future__ import annotations
 
 import base64
 import binascii
+import functools
 import json
 import math
 import os
@@ -349,7 +350,7 @@ class _Reader:
                 if _is_int(t) and 0 <= t < len(self.g.textures) and _is_int(self.g.textures[t].source) \
                         and 0 <= self.g.textures[t].source < len(self.g.images):
                     used.add(self.g.textures[t].source)
-        pool = ThreadPoolExecutor(max_workers=os.cpu_count() or 1)  # the tangents are generated in it too
+        pool = ThreadPoolExecutor(max_workers=os.cpu_count() or 1)
 
         def decode(i):
             try:
@@ -610,10 +611,11 @@ def vertex_tangents(positions: np.ndarray, normals: np.ndarray, uv: np.ndarray, 
     return np.concatenate([tan, w[:, None]], axis=1)
 
 
-def _primitive(r: _Reader, prim, key: str, world: np.ndarray, needs_tangents, defer) -> Optional[dict]:
+def _primitive(r: _Reader, prim, key: str, world: np.ndarray, needs_tangents) -> Optional[dict]:
     """A triangle primitive's arrays in the asset frame (``None`` for points and lines).
 
-    ``defer(f, *args)`` runs the tangent generation (a future, or its result).
+    Tangents to be generated come as the function that generates them
+    (:class:`MeshPart` calls it when they are first read).
     """
     mode = 4 if prim.mode is None else prim.mode
     if mode not in range(7):
@@ -686,7 +688,7 @@ def _primitive(r: _Reader, prim, key: str, world: np.ndarray, needs_tangents, de
             e /= np.maximum(np.linalg.norm(e, axis=1, keepdims=True), 1e-300)
             normals = np.repeat(e, 3, axis=0)
             uv = uv0 if uv_set == 0 else uv1
-        tangents = defer(vertex_tangents, positions, normals, uv, faces)
+        tangents = functools.partial(vertex_tangents, positions, normals, uv, faces)
     return {"positions": positions, "faces": faces, "normals": normals, "uv0": uv0, "uv1": uv1,
             "tangents": tangents, "colors": None if colors is None else colors[:, :3]}
 
@@ -871,12 +873,12 @@ def read_gltf(path: str | Path, units: str = "m") -> Asset:
     r = _Reader(path)
     pool = r.decode_images()
     try:
-        return _read(r, path, pool)
+        return _read(r, path)
     finally:
         pool.shutdown()
 
 
-def _read(r: _Reader, path: Path, pool) -> Asset:
+def _read(r: _Reader, path: Path) -> Asset:
     materials = _Materials(r)
     names = node_names(r)
     parts, used = [], {}
@@ -895,7 +897,7 @@ def _read(r: _Reader, path: Path, pool) -> Asset:
             mat = prim.material
             if mat is not None:
                 r.index(mat, "materials", f"{pkey}.material")
-            arrays = _primitive(r, prim, pkey, world, materials.normal_uv, pool.submit)  # tangents made in a thread
+            arrays = _primitive(r, prim, pkey, world, materials.normal_uv)
             if arrays is None:
                 skipped += 1
                 continue
@@ -906,11 +908,7 @@ def _read(r: _Reader, path: Path, pool) -> Asset:
     if not parts:
         raise AssetError("no triangles: the default scene has no triangle primitives"
                          + (f" ({skipped} points or lines primitives skipped)" if skipped else ""))
-    made = [materials.get(m) for m in used]  # the images were decoded meanwhile; the tangents may still be being generated
-    for part in parts:
-        if part.tangents is not None and not isinstance(part.tangents, np.ndarray):  # generated in a thread
-            part.tangents = part.tangents.result()
-    asset = Asset(file=path, sha256="", units="m", parts=parts, materials=made)
+    asset = Asset(file=path, sha256="", units="m", parts=parts, materials=[materials.get(m) for m in used])  # images decoded meanwhile
     _check_extent(asset)
     asset.lights = punctual_lights(r, nodes)
     return asset

@@ -350,7 +350,9 @@ class _Reader:
                 if _is_int(t) and 0 <= t < len(self.g.textures) and _is_int(self.g.textures[t].source) \
                         and 0 <= self.g.textures[t].source < len(self.g.images):
                     used.add(self.g.textures[t].source)
-        pool = ThreadPoolExecutor(max_workers=os.cpu_count() or 1)
+        # a thread per image (up to twice the cores): three images on two cores then share both to the end, where a
+        # thread per core would leave the third decoding alone on one
+        pool = ThreadPoolExecutor(max_workers=max(1, min(len(used), 2 * (os.cpu_count() or 1))))
 
         def decode(i):
             try:

@@ -93,8 +93,13 @@ class _Reader:
                 data = path.read_bytes()
                 self._check_glb(data)
                 try:
-                    schema_types(json.loads(data[20:20 + struct.unpack("<I", data[12:16])[0]].decode("utf-8")))
-                    self.g = pygltflib.GLTF2.load_from_bytes(data)
+                    json_end = 20 + struct.unpack("<I", data[12:16])[0]
+                    schema_types(json.loads(data[20:json_end].decode("utf-8")))
+                    # pygltflib reads the header and the JSON chunk; the binary chunk stays a view of the file's bytes
+                    # (pygltflib's own reading copies it, tens of MB for a big mesh)
+                    self.g = pygltflib.GLTF2.load_from_bytes(data[:8] + struct.pack("<I", json_end) + data[12:json_end])
+                    if self.g is not None:
+                        self._binary_chunk(data, json_end)
                 except AssetError:
                     raise
                 except (ValueError, KeyError, TypeError, UnicodeDecodeError, struct.error) as e:
@@ -143,6 +148,15 @@ class _Reader:
         chunk = struct.unpack("<I", data[12:16])[0]
         if 20 + chunk > len(data):
             raise AssetError(f"truncated GLB file: its JSON chunk needs {chunk} bytes, the file has {len(data) - 20}")
+
+    def _binary_chunk(self, data: bytes, index: int) -> None:
+        """The GLB chunks after the JSON one (from byte ``index``): the last BIN chunk is the binary blob, other kinds are skipped."""
+        length = struct.unpack("<I", data[8:12])[0]
+        while index < length:
+            size, kind = struct.unpack("<I4s", data[index:index + 8])
+            if kind == b"BIN\x00":
+                self.g.set_binary_blob(memoryview(data)[index + 8:index + 8 + size])
+            index += 8 + size
 
     def _lists(self) -> None:
         """Each top-level array the reader walks must be an array of objects (the schema's first rule)."""

@@ -690,7 +690,7 @@ def _primitive(r: _Reader, prim, key: str, world: np.ndarray, needs_tangents) ->
         normals /= np.maximum(np.sqrt(np.einsum("ij,ij->i", normals, normals))[:, None], 1e-300)
     uv_set = needs_tangents(prim.material)
     if tangents is not None:
-        t = tangents[:, :3] @ linear.T
+        t = tangents[:, :3].copy() if identity else tangents[:, :3] @ linear.T
         t /= np.maximum(np.linalg.norm(t, axis=1, keepdims=True), 1e-300)
         tangents = np.concatenate([t, np.sign(det) * np.where(tangents[:, 3:] < 0, -1.0, 1.0)], axis=1)
     elif uv_set is not None:

@@ -114,6 +114,21 @@ def test_generated_tangents_follow_u_and_the_image_top(tmp_path):
     assert a.materials[0].normal_scale == 0.5 and a.materials[0].normal_map.encoding == "linear"
 
 
+def test_generated_tangents_are_made_once_when_first_read(tmp_path):
+    """Tangents a file lacks are made when read (the renderer reads none), once, and are vertex_tangents of the part's arrays."""
+    from render.scene.gltf import vertex_tangents
+
+    positions, faces, uv = quad()
+    b = Builder()
+    mat = b.material(normalTexture={"index": b.image(np.full((2, 2, 3), [128, 128, 255], np.uint8))})
+    b.node(name="q", mesh=b.mesh(positions, faces, material=mat, TEXCOORD_0=uv, NORMAL=np.array([[0, 0, 1]] * 4, np.float32)))
+    part = read_gltf(b.save(tmp_path / "a.glb")).parts[0]
+    assert "_tangents" in vars(part) and not isinstance(vars(part)["_tangents"], np.ndarray)  # not made yet
+    first = part.tangents
+    assert part.tangents is first
+    np.testing.assert_array_equal(first, vertex_tangents(part.positions, part.normals, part.uv0, part.faces))
+
+
 def srgb(c):
     return colour.cctf_decoding(np.asarray(c, float) / 255.0, function="sRGB")
 

@@ -22,14 +22,15 @@ offsets and bounds checked). What is read, and how:
   inverse transpose of the node's matrix.
 * Without ``NORMAL`` the mesh has none (the renderer shades it flat, as the
   spec asks); without ``TANGENT`` but with a normal map, tangents are
-  generated per vertex from the UVs (:func:`vertex_tangents`).
+  generated per vertex from the UVs (:func:`vertex_tangents`) when
+  :attr:`MeshPart.tangents` is first read (the renderer reads none).
 * The metallic-roughness material onto :class:`PrincipledMaterial`
   (:func:`_material`); a primitive without a material gets the spec's
   default material (white, metallic 1, roughness 1).
 
-Images (Pillow) and generated tangents are computed in a thread pool while
-the meshes are read (both release the GIL); the result is the same as read
-in order. glTF is always metres (DESIGN.md), so the only ``units`` it
+Images (8-bit RGB and RGBA PNG by libpng through imagecodecs, every other
+kind by Pillow) are decoded in a thread pool while the meshes are read (the
+decoders release the GIL); the result is the same as read in order. glTF is always metres (DESIGN.md), so the only ``units`` it
 takes is "m".
 Anything wrong with the file raises :class:`AssetError` with one line that
 names the place in the file (``meshes[0].primitives[1].indices: ...``).
@@ -39,6 +40,7 @@ from __future__ import annotations
 
 import base64
 import binascii
+import functools
 import json
 import math
 import os
@@ -91,8 +93,13 @@ class _Reader:
                 data = path.read_bytes()
                 self._check_glb(data)
                 try:
-                    schema_types(json.loads(data[20:20 + struct.unpack("<I", data[12:16])[0]].decode("utf-8")))
-                    self.g = pygltflib.GLTF2.load_from_bytes(data)
+                    json_end = 20 + struct.unpack("<I", data[12:16])[0]
+                    schema_types(json.loads(data[20:json_end].decode("utf-8")))
+                    # pygltflib reads the header and the JSON chunk; the binary chunk stays a view of the file's bytes
+                    # (pygltflib's own reading copies it, tens of MB for a big mesh)
+                    self.g = pygltflib.GLTF2.load_from_bytes(data[:8] + struct.pack("<I", json_end) + data[12:json_end])
+                    if self.g is not None:
+                        self._binary_chunk(data, json_end)
                 except AssetError:
                     raise
                 except (ValueError, KeyError, TypeError, UnicodeDecodeError, struct.error) as e:
@@ -141,6 +148,15 @@ class _Reader:
         chunk = struct.unpack("<I", data[12:16])[0]
         if 20 + chunk > len(data):
             raise AssetError(f"truncated GLB file: its JSON chunk needs {chunk} bytes, the file has {len(data) - 20}")
+
+    def _binary_chunk(self, data: bytes, index: int) -> None:
+        """The GLB chunks after the JSON one (from byte ``index``): the last BIN chunk is the binary blob, other kinds are skipped."""
+        length = struct.unpack("<I", data[8:12])[0]
+        while index < length:
+            size, kind = struct.unpack("<I4s", data[index:index + 8])
+            if kind == b"BIN\x00":
+                self.g.set_binary_blob(memoryview(data)[index + 8:index + 8 + size])
+            index += 8 + size
 
     def _lists(self) -> None:
         """Each top-level array the reader walks must be an array of objects (the schema's first rule)."""
@@ -246,15 +262,16 @@ class _Reader:
             need = offset + stride * (count - 1) + element
             if need > length:
                 raise AssetError(f"{akey}: {count} elements need {need} bytes of bufferViews[{acc.bufferView}], which has {length}")
-            out = np.ndarray((count, width), dtype, buffer=data, offset=start + offset, strides=(stride, dtype.itemsize)).copy()
+            out = np.ndarray((count, width), dtype, buffer=data, offset=start + offset, strides=(stride, dtype.itemsize))
         if acc.sparse is not None:
+            out = out.copy()  # the buffer's bytes are read-only
             self._sparse(out, acc.sparse, akey)
         if acc.normalized:
             if dtype.kind == "f" or dtype.itemsize == 4:
                 raise AssetError(f"{akey}.normalized: only byte and short components are normalised")
             top = float(np.iinfo(dtype).max)
             return np.maximum(out.astype(np.float64) / top, -1.0)
-        return out.astype(np.float64) if dtype.kind == "f" else out
+        return out.astype(np.float64 if dtype.kind == "f" else dtype)  # a copy: the buffer's bytes are not kept
 
     def _sparse(self, out: np.ndarray, sparse, akey: str) -> None:
         """Apply a sparse accessor's substitutions to ``out`` in place."""
@@ -282,7 +299,7 @@ class _Reader:
 
     # ------------------------------------------------------------ images and textures
     def image(self, i: int, key: str) -> np.ndarray:
-        """Image ``i`` decoded by Pillow: uint8 (H, W, 3) RGB or (H, W, 4) RGBA, row 0 the top row (no alpha: opaque)."""
+        """Image ``i`` decoded (:func:`_png_pixels`, else Pillow): uint8 (H, W, 3) RGB or (H, W, 4) RGBA, row 0 the top row (no alpha: opaque)."""
         if i in self._pending:  # being decoded in a thread (decode_images)
             self._pending.pop(i).result()
         if i in self._images:
@@ -313,7 +330,10 @@ class _Reader:
         try:
             with warnings.catch_warnings():  # Pillow's decompression-bomb and palette warnings
                 warnings.simplefilter("ignore")
-                with Image.open(io.BytesIO(raw)) as im:
+                with Image.open(io.BytesIO(raw)) as im:  # the header only: Pillow checks the chunks before the pixels
+                    fast = _png_pixels(raw, im)
+                    if fast is not None:
+                        return fast
                     im.load()
                     if im.mode in ("I;16", "I;16B", "I", "F"):  # 16-bit greyscale: to 8 bits (glTF textures are 8-bit PNG/JPEG)
                         a = np.asarray(im, np.float64)
@@ -328,9 +348,10 @@ class _Reader:
     def decode_images(self):
         """Start decoding every image the materials use, in threads; returns the pool (``shutdown`` waits for it).
 
-        Pillow's decoders release the GIL, so the images decode while the
-        meshes are read. A problem with an image is left for :meth:`image`
-        to report at its first use (which names the material that uses it).
+        The decoders (libpng, Pillow's) release the GIL, so the images
+        decode while the meshes are read. A problem with an image is left for
+        :meth:`image` to report at its first use (which names the material
+        that uses it).
         """
         from concurrent.futures import ThreadPoolExecutor
 
@@ -343,7 +364,9 @@ class _Reader:
                 if _is_int(t) and 0 <= t < len(self.g.textures) and _is_int(self.g.textures[t].source) \
                         and 0 <= self.g.textures[t].source < len(self.g.images):
                     used.add(self.g.textures[t].source)
-        pool = ThreadPoolExecutor(max_workers=os.cpu_count() or 1)  # the tangents are generated in it too
+        # a thread per image (up to twice the cores): three images on two cores then share both to the end, where a
+        # thread per core would leave the third decoding alone on one
+        pool = ThreadPoolExecutor(max_workers=max(1, min(len(used), 2 * (os.cpu_count() or 1))))
 
         def decode(i):
             try:
@@ -455,6 +478,28 @@ def texture_transform(offset, rotation: float, scale) -> np.ndarray:
 
 def _reason(e: BaseException) -> str:
     return str(e).splitlines()[0] if str(e) else type(e).__name__
+
+
+def _png_pixels(raw: bytes, im) -> Optional[np.ndarray]:
+    """The pixels of an 8-bit RGB or RGBA PNG decoded by libpng (imagecodecs), else ``None`` (Pillow decodes it).
+
+    ``im`` is Pillow's image of ``raw`` opened but not loaded: its mode and
+    raw mode say which files these are, so that every other kind (palette,
+    grey, 16-bit, JPEG) keeps Pillow's conversions. libpng decodes the same
+    texels as Pillow at about twice its speed, with the GIL released; a
+    file it refuses is left to Pillow, whose message is the one reported.
+    An RGB file's ``tRNS`` colour key becomes an alpha channel in libpng and
+    is dropped, as Pillow's RGB mode drops it.
+    """
+    if im.format != "PNG" or im.mode not in ("RGB", "RGBA") or len(im.tile) != 1 or im.tile[0][3] != im.mode:  # [3]: the raw mode
+        return None
+    import imagecodecs
+
+    try:
+        pixels = imagecodecs.png_decode(raw)
+    except imagecodecs.PngError:
+        return None
+    return np.ascontiguousarray(pixels[:, :, :3]) if im.mode == "RGB" and pixels.shape[2] == 4 else pixels
 
 
 # ---------------------------------------------------------------- node tree
@@ -582,10 +627,11 @@ def vertex_tangents(positions: np.ndarray, normals: np.ndarray, uv: np.ndarray, 
     return np.concatenate([tan, w[:, None]], axis=1)
 
 
-def _primitive(r: _Reader, prim, key: str, world: np.ndarray, needs_tangents, defer) -> Optional[dict]:
+def _primitive(r: _Reader, prim, key: str, world: np.ndarray, needs_tangents) -> Optional[dict]:
     """A triangle primitive's arrays in the asset frame (``None`` for points and lines).
 
-    ``defer(f, *args)`` runs the tangent generation (a future, or its result).
+    Tangents to be generated come as the function that generates them
+    (:class:`MeshPart` calls it when they are first read).
     """
     mode = 4 if prim.mode is None else prim.mode
     if mode not in range(7):
@@ -644,7 +690,7 @@ def _primitive(r: _Reader, prim, key: str, world: np.ndarray, needs_tangents, de
         normals /= np.maximum(np.sqrt(np.einsum("ij,ij->i", normals, normals))[:, None], 1e-300)
     uv_set = needs_tangents(prim.material)
     if tangents is not None:
-        t = tangents[:, :3] @ linear.T
+        t = tangents[:, :3].copy() if identity else tangents[:, :3] @ linear.T
         t /= np.maximum(np.linalg.norm(t, axis=1, keepdims=True), 1e-300)
         tangents = np.concatenate([t, np.sign(det) * np.where(tangents[:, 3:] < 0, -1.0, 1.0)], axis=1)
     elif uv_set is not None:
@@ -658,7 +704,7 @@ def _primitive(r: _Reader, prim, key: str, world: np.ndarray, needs_tangents, de
             e /= np.maximum(np.linalg.norm(e, axis=1, keepdims=True), 1e-300)
             normals = np.repeat(e, 3, axis=0)
             uv = uv0 if uv_set == 0 else uv1
-        tangents = defer(vertex_tangents, positions, normals, uv, faces)
+        tangents = functools.partial(vertex_tangents, positions, normals, uv, faces)
     return {"positions": positions, "faces": faces, "normals": normals, "uv0": uv0, "uv1": uv1,
             "tangents": tangents, "colors": None if colors is None else colors[:, :3]}
 
@@ -722,7 +768,7 @@ class _Materials:
         if pbr is not None and pbr.baseColorTexture is not None:
             rgba, fields = r.texture(pbr.baseColorTexture, f"{pkey}.baseColorTexture")
             out.base_color = _scaled(rgba[:, :, :3], base[:3], "srgb", fields)
-            alpha_tex = (rgba[:, :, 3:4] if rgba.shape[2] == 4 else np.full(rgba.shape[:2] + (1,), 255, np.uint8), fields)
+            alpha_tex = (rgba, fields)
         else:
             out.base_color = tuple(float(c) for c in base[:3])
         if pbr is not None and pbr.metallicRoughnessTexture is not None:
@@ -748,7 +794,12 @@ class _Materials:
             raise AssetError(f"{key}.alphaMode: {mode!r} is not OPAQUE, MASK or BLEND")
         if mode == "OPAQUE":
             return
-        alpha = factor if alpha_tex is None else alpha_tex[0].astype(np.float64) / 255.0 * factor
+        if alpha_tex is None:
+            alpha = factor
+        else:  # an image without alpha is opaque
+            rgba = alpha_tex[0]
+            texels = rgba[:, :, 3:4] if rgba.shape[2] == 4 else np.full(rgba.shape[:2] + (1,), 255, np.uint8)
+            alpha = texels.astype(np.float64) / 255.0 * factor
         if mode == "MASK":
             cutoff = self.r.number(mat.alphaCutoff, f"{key}.alphaCutoff", 0.5, 0.0)
             alpha = np.where(np.asarray(alpha) >= cutoff, 1.0, 0.0)
@@ -838,12 +889,12 @@ def read_gltf(path: str | Path, units: str = "m") -> Asset:
     r = _Reader(path)
     pool = r.decode_images()
     try:
-        return _read(r, path, pool)
+        return _read(r, path)
     finally:
         pool.shutdown()
 
 
-def _read(r: _Reader, path: Path, pool) -> Asset:
+def _read(r: _Reader, path: Path) -> Asset:
     materials = _Materials(r)
     names = node_names(r)
     parts, used = [], {}
@@ -862,7 +913,7 @@ def _read(r: _Reader, path: Path, pool) -> Asset:
             mat = prim.material
             if mat is not None:
                 r.index(mat, "materials", f"{pkey}.material")
-            arrays = _primitive(r, prim, pkey, world, materials.normal_uv, pool.submit)  # tangents made in a thread
+            arrays = _primitive(r, prim, pkey, world, materials.normal_uv)
             if arrays is None:
                 skipped += 1
                 continue
@@ -873,9 +924,6 @@ def _read(r: _Reader, path: Path, pool) -> Asset:
     if not parts:
         raise AssetError("no triangles: the default scene has no triangle primitives"
                          + (f" ({skipped} points or lines primitives skipped)" if skipped else ""))
-    for part in parts:
-        if part.tangents is not None and not isinstance(part.tangents, np.ndarray):  # generated in a thread
-            part.tangents = part.tangents.result()
     asset = Asset(file=path, sha256="", units="m", parts=parts, materials=[materials.get(m) for m in used])  # images decoded meanwhile
     _check_extent(asset)
     asset.lights = punctual_lights(r, nodes)

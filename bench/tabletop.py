@@ -1,9 +1,11 @@
 """The tabletop's per-frame cost: a new physics arrangement of 20 assets each frame against the same frame with the poses fixed.
 
 The scene is scenes/tabletop.toml's room and table (tools/make_tabletop_scene.py)
-with 20 shipped assets: seven groups of one file each (three copies of six
-files, two of the seventh), so every frame holds the same files and a new
-arrangement only moves instances. One process, one loaded scene, 640 x 480,
+with 20 shipped assets: the shipped dataset's placement
+(configs/dataset_tabletop.toml: its CoACD settings and five files, in a
+start region larger than its, which holds 15),
+each file a group of four copies, so every frame holds the same files and a
+new arrangement only moves instances. One process, one loaded scene, 640 x 480,
 64 spp, max_depth 6, the camera fixed above the table; each frame renders
 the radiance and the ground truth (ids, depth, normals) as a dataset frame
 does.
@@ -54,8 +56,11 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 RESULTS = ROOT / "bench" / "results"
 
-#: three copies of each of the first six files, two of the seventh: 20 objects, the same files every frame
-COPIES = [3, 3, 3, 3, 3, 3, 2]
+#: the shipped tabletop dataset's placement (its region, decomposition and five files), four copies of each file
+CONFIG = ROOT / "configs" / "dataset_tabletop.toml"
+COPIES = 4
+#: the start region, larger than the config's (which holds 15 objects): 0.8 x 0.47 x 0.56 m over the table top (0.625 m)
+REGION = {"min": [-0.4, 0.655, -0.28], "max": [0.4, 1.125, 0.28]}
 
 
 def rss_mb() -> float:
@@ -65,10 +70,13 @@ def rss_mb() -> float:
 
 
 def placement_table() -> dict:
-    from tools.make_tabletop_scene import REGION, TABLETOP_ASSETS
+    """configs/dataset_tabletop.toml's ``[placement]``, each of its files a group of COPIES (20 objects, the same files every frame)."""
+    import tomllib
 
-    groups = [{"name": Path(a).stem, "assets": [str(ROOT / "assets" / a)], "count": [n, n]} for a, n in zip(TABLETOP_ASSETS, COPIES)]
-    return {"method": "physics", "support": "table", "region": REGION, "settle_s": 6.0, "unsettled": "render", "groups": groups}
+    table = tomllib.loads(CONFIG.read_text())["placement"]
+    files = [str((CONFIG.parent / f).resolve()) for f in table["groups"][0]["assets"]]
+    groups = [{"name": Path(f).stem, "assets": [f], "count": [COPIES, COPIES]} for f in files]
+    return {**{k: v for k, v in table.items() if k not in ("groups", "region")}, "region": REGION, "groups": groups}
 
 
 def scene_and_plan(work: Path):

@@ -28,6 +28,7 @@ mask.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
 
 import numpy as np
@@ -77,6 +78,13 @@ class Pool:
         return {"name": slot.name, "shape": "asset", "file": str(slot.file), "units": slot.units,
                 "position": list(self.park), "scale": PARK_SCALE}
 
+    @cached_property
+    def parked_objects(self) -> tuple:
+        """Each slot's :meth:`parked` table as an ``Object``, in slot order (validated once, not every frame)."""
+        from ..scene.description import Object
+
+        return tuple(Object.model_validate(self.parked(s)) for s in self.slots)
+
     def models_scene(self, scene) -> tuple:
         """``scene`` with one object of every file the placement may place, at its group's scale: BOP's ``models/``.
 
@@ -104,9 +112,7 @@ class Pool:
 
     def load_scene(self, scene):
         """``scene`` (the scene file's objects) with every slot appended, parked: what a worker loads."""
-        from ..scene.description import Object
-
-        return scene.model_copy(update={"objects": [*scene.objects, *(Object.model_validate(self.parked(s)) for s in self.slots)]})
+        return scene.model_copy(update={"objects": [*scene.objects, *self.parked_objects]})
 
 
 def _park_point(plan) -> tuple:
@@ -220,8 +226,8 @@ def arrange(pool: Pool, loaded, seed: int, index: int, engines) -> Arranged:
         if o.label:
             placed.append((obj, load_iid))
     slots = {}
-    for k, slot in enumerate(pool.slots, start=len(fixed) + 1):
-        obj = shown.get(k) or Object.model_validate(pool.parked(slot))
+    for k, parked in enumerate(pool.parked_objects, start=len(fixed) + 1):
+        obj = shown.get(k) or parked
         slots[k] = (obj, obj.material)
     shape_of = {i: i for i in range(1, len(fixed) + 1)}
     shape_of.update({len(fixed) + j: load_iid for j, (_, load_iid) in enumerate(placed, start=1)})

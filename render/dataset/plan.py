@@ -21,6 +21,7 @@ from pydantic import ValidationError
 from ..config import Config, LoadedConfig, validate_frame
 from ..engine.kernel import COMPILED_KEYS, KernelSpec
 from ..errors import ConfigError, KeyedError
+from ..scene.asset_import import sha256_of
 from ..scene.assets import scene_problems
 from ..validation import key_part, read_toml, validation_lines
 from . import sampling, views
@@ -54,14 +55,6 @@ def _fixed_reason(key: str):
         if key == fixed or key.startswith(fixed + ".") or fixed.startswith(key + "."):
             return why
     return None
-
-
-def _sha256_file(path: Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
 
 
 @dataclass(frozen=True)
@@ -191,7 +184,7 @@ def report_frames(path, count: int, bad: list) -> list[str]:
 
 def fingerprint(raw: dict, scene_file: Path) -> str:
     """sha256 of the config's content and the scene file's bytes."""
-    scene = _sha256_file(scene_file) if scene_file.is_file() else None
+    scene = sha256_of(scene_file) if scene_file.is_file() else None
     text = json.dumps({"config": raw, "scene_sha256": scene}, sort_keys=True, default=str)
     return hashlib.sha256(text.encode("utf-8")).hexdigest()
 

@@ -80,6 +80,23 @@ def span(v: float | list[float]) -> tuple[float, float]:
     return (v, v) if isinstance(v, float) else (v[0], v[1])
 
 
+def check_shell(radius_key: str, radius, elevation_deg, azimuth_deg) -> None:
+    """Refuse a shell of camera positions (an orbit, a view's tries) whose spans are out of order or range.
+
+    ``radius`` (m) must be > 0, ``elevation_deg`` within (-90, 90), each
+    span ``lo <= hi``; ``radius_key`` names the radius in the message.
+    """
+    r0, r1 = span(radius)
+    if not 0 < r0 <= r1:
+        raise ValueError(f"{radius_key} must be > 0 with lo <= hi (got {radius})")
+    e0, e1 = span(elevation_deg)
+    if not -90 < e0 <= e1 < 90:
+        raise ValueError(f"elevation_deg must lie in (-90, 90) with lo <= hi (got {elevation_deg})")
+    a0, a1 = span(azimuth_deg)
+    if a0 > a1:
+        raise ValueError(f"azimuth_deg needs lo <= hi (got {azimuth_deg})")
+
+
 class Orbit(Strict):
     target: Vec3
     radius: Span
@@ -88,15 +105,7 @@ class Orbit(Strict):
 
     @model_validator(mode="after")
     def _ranges(self):
-        r0, r1 = span(self.radius)
-        if not 0 < r0 <= r1:
-            raise ValueError(f"radius must be > 0 with lo <= hi (got {self.radius})")
-        e0, e1 = span(self.elevation_deg)
-        if not -90 < e0 <= e1 < 90:
-            raise ValueError(f"elevation_deg must lie in (-90, 90) with lo <= hi (got {self.elevation_deg})")
-        a0, a1 = span(self.azimuth_deg)
-        if a0 > a1:
-            raise ValueError(f"azimuth_deg needs lo <= hi (got {self.azimuth_deg})")
+        check_shell("radius", self.radius, self.elevation_deg, self.azimuth_deg)
         return self
 
 
@@ -184,15 +193,7 @@ class ObjectView(Strict):
 
     @model_validator(mode="after")
     def _ranges(self):
-        r0, r1 = span(self.distance_m)
-        if not 0 < r0 <= r1:
-            raise ValueError(f"distance_m must be > 0 with lo <= hi (got {self.distance_m})")
-        e0, e1 = span(self.elevation_deg)
-        if not -90 < e0 <= e1 < 90:
-            raise ValueError(f"elevation_deg must lie in (-90, 90) with lo <= hi (got {self.elevation_deg})")
-        a0, a1 = span(self.azimuth_deg)
-        if a0 > a1:
-            raise ValueError(f"azimuth_deg needs lo <= hi (got {self.azimuth_deg})")
+        check_shell("distance_m", self.distance_m, self.elevation_deg, self.azimuth_deg)
         return self
 
 

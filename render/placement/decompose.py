@@ -67,11 +67,14 @@ def _run_coacd(mesh: Mesh, params: Decomposition) -> list[np.ndarray]:
     return [np.asarray(v, np.float64) for v, _ in parts]
 
 
-def _obj_text(parts: list[np.ndarray]) -> str:
-    """A Wavefront OBJ with one object (``o``) per convex part: PyBullet loads it as a compound of convex hulls."""
+def parts_obj(parts: list[np.ndarray], header: str | None = None) -> str:
+    """A Wavefront OBJ with one object (``o``) per convex part, its hull's faces: PyBullet loads it as a compound of convex hulls.
+
+    ``header``, when given, is the first line (a comment, without its ``#``).
+    """
     from scipy.spatial import ConvexHull
 
-    lines, base = [f"# convex parts by CoACD {_coacd_version()}, render.placement.decompose format {CACHE_FORMAT}"], 1
+    lines, base = ([f"# {header}"] if header is not None else []), 1
     for k, v in enumerate(parts):
         lines.append(f"o part{k}")
         lines += [f"v {a!r} {b!r} {c!r}" for a, b, c in v.tolist()]
@@ -81,7 +84,7 @@ def _obj_text(parts: list[np.ndarray]) -> str:
 
 
 def read_parts(path: Path) -> list[np.ndarray]:
-    """The parts' vertices from a cache file (:func:`_obj_text`'s layout)."""
+    """The parts' vertices from a cache file (:func:`parts_obj`'s layout)."""
     parts = []
     for line in path.read_text().splitlines():
         if line.startswith("o "):
@@ -137,7 +140,7 @@ def convex_parts(mesh: Mesh, params: Decomposition, where: str, cache_dir: str |
     parts = [p for p in parts if len(p) >= 4 and np.linalg.matrix_rank(p - p.mean(axis=0), tol=1e-9) == 3]
     if not parts:
         raise ConfigError(f"{where}: the mesh cannot be decomposed into convex parts (CoACD found no part with volume)")
-    text = _obj_text(parts)
+    text = parts_obj(parts, f"convex parts by CoACD {_coacd_version()}, render.placement.decompose format {CACHE_FORMAT}")
     for folder in folders:
         try:
             write_text(folder / name, text)

@@ -92,16 +92,9 @@ class Body:
         the hulls of a few thousand vertices cost more than a second's
         simulation.
         """
-        from scipy.spatial import ConvexHull
+        from .decompose import parts_obj
 
-        lines, base = [], 1
-        for k, part in enumerate(self.parts):
-            v = shrunk(part) - self.com
-            lines.append(f"o part{k}")
-            lines += [f"v {a!r} {b!r} {c!r}" for a, b, c in v.tolist()]
-            lines += [f"f {i + base} {j + base} {m + base}" for i, j, m in ConvexHull(v).simplices.tolist()]
-            base += len(v)
-        return "\n".join(lines) + "\n"
+        return parts_obj([shrunk(part) - self.com for part in self.parts])
 
     def radius(self) -> float:
         """Radius of the sphere about the centre of mass holding every part, metres."""

@@ -174,10 +174,10 @@ def film_weights(spec: KernelSpec) -> Optional[tuple[np.ndarray, np.ndarray]]:
     return sens.wavelengths_nm, sens.film_weights()
 
 
-def open_engine(loaded: LoadedConfig, spec: Optional[KernelSpec] = None) -> Engine:
-    """Load the scene of ``loaded`` with the kernel of ``spec`` (default: this frame's own)."""
+def open_engine(loaded: LoadedConfig, spec: Optional[KernelSpec] = None, own_materials: Optional[dict] = None) -> Engine:
+    """Load the scene of ``loaded`` with the kernel of ``spec`` (default: this frame's own; ``own_materials``: :class:`Engine`'s)."""
     spec = spec if spec is not None else KernelSpec.of(loaded)
-    return Engine(loaded, spec, film_weights(spec))
+    return Engine(loaded, spec, film_weights(spec), own_materials)
 
 
 class FramePipeline:
@@ -189,14 +189,16 @@ class FramePipeline:
         The frame config (the scene is loaded from it once).
     spec : KernelSpec, optional
         The kernel to compile; a dataset passes one covering all its frames.
+    own_materials : dict, optional
+        Asset objects whose materials a dataset sets per frame (:class:`render.engine.core.Engine`).
     """
 
     #: samples per pixel of the preview that sets an automatic exposure for a moving camera
     AUTO_EXPOSURE_PREVIEW_SPP = 4
 
-    def __init__(self, loaded, spec: Optional[KernelSpec] = None):
+    def __init__(self, loaded, spec: Optional[KernelSpec] = None, own_materials: Optional[dict] = None):
         t0 = time.perf_counter()
-        self.engine = open_engine(loaded, spec)
+        self.engine = open_engine(loaded, spec, own_materials)
         self.load_s = time.perf_counter() - t0
 
     def frame(self, loaded: LoadedConfig, frame_index: int = 0, progress: Optional[Callable[[int, int], None]] = None,

@@ -185,10 +185,13 @@ class Arranged:
         The frame's config whose scene holds the scene file's objects and the frame's labelled placed objects.
     report : dict
         The placement's report (:attr:`render.placement.place.Arrangement.report`) for the frame's JSON.
+    shown : dict of int -> str
+        Load-time instance id of each slot showing a placed object -> its name (distractors too).
     """
 
     loaded: object
     report: dict
+    shown: dict
 
 
 def arrange(pool: Pool, loaded, seed: int, index: int, engines) -> Arranged:
@@ -218,11 +221,11 @@ def arrange(pool: Pool, loaded, seed: int, index: int, engines) -> Arranged:
     free: dict = {}
     for k, slot in enumerate(pool.slots, start=len(fixed) + 1):
         free.setdefault((slot.group, slot.file), []).append(k)
-    shown, placed = {}, []
+    shown, placed, shown_names = {}, [], {}
     for o in arrangement.objects:
         load_iid = free[(o.group, o.file)].pop(0)
         obj = Object.model_validate(o.scene_object())
-        shown[load_iid] = obj
+        shown[load_iid], shown_names[load_iid] = obj, o.name
         if o.label:
             placed.append((obj, load_iid))
     slots = {}
@@ -236,4 +239,4 @@ def arrange(pool: Pool, loaded, seed: int, index: int, engines) -> Arranged:
     for engine in engines:
         engine.set_objects(slots)
         engine.set_instances(shape_of, names)
-    return Arranged(loaded.with_scene(scene), arrangement.report)
+    return Arranged(loaded.with_scene(scene), arrangement.report, shown_names)

@@ -26,6 +26,8 @@ from ..scene.assets import scene_problems
 from ..validation import key_part, read_toml, validation_lines
 from . import sampling, views
 from .placed import Pool, pool_of
+from .placed_materials import PlacedMaterials, is_placed_key
+from .placed_materials import check as check_placed_materials
 from .scene_diff import light_changes, object_changes
 from .spec import DatasetCfg
 
@@ -39,7 +41,8 @@ FIXED_KEYS = {
     "name": "the dataset has one name",
     "outputs": "every frame writes the same outputs",
     "dataset": "the dataset table cannot vary itself",
-    "placement": "the placement is redone in every frame from the frame's seed: its keys are its distributions",
+    "placement": "the placement is redone in every frame from the frame's seed: its keys are its distributions "
+                 "(its objects' materials vary as placement.groups.<name>.material.<field>)",
 }
 #: how many frames' problems to list before summarising the rest
 MAX_REPORTED_FRAMES = 3
@@ -51,6 +54,8 @@ def stem(index: int) -> str:
 
 
 def _fixed_reason(key: str):
+    if is_placed_key(key):  # a placed group's material: checked against the placement (render.dataset.placed_materials)
+        return None
     for fixed, why in FIXED_KEYS.items():
         if key == fixed or key.startswith(fixed + ".") or fixed.startswith(key + "."):
             return why
@@ -96,6 +101,9 @@ class DatasetPlan:
         The ``[placement]`` checked against frame 0's scene, and the pool
         of asset instances a worker loads with the scene to show it
         (:mod:`render.dataset.placed`); ``None`` without one.
+    placed_materials : render.dataset.placed_materials.PlacedMaterials or None
+        The ``placement.groups.<name>.material.<field>`` keys of ``vary``,
+        drawn per placed object per frame; ``None`` without any.
     """
 
     path: Path
@@ -110,6 +118,7 @@ class DatasetPlan:
     varying_lights: tuple
     fingerprint: str
     placement: Optional[Pool]
+    placed_materials: Optional[PlacedMaterials] = None
 
     def values(self, index: int) -> dict:
         """Dotted key -> sampled value of frame ``index`` (a view's pose: its first try, :mod:`render.dataset.views`)."""
@@ -266,6 +275,7 @@ def plan_dataset(path: str | Path) -> DatasetPlan:
     if bad_frames:
         raise ConfigError(report_frames(path, count, bad_frames))
     pool = pool_of(first, cfg.placement)  # against frame 0's scene: the support's pose must not vary
+    materials = check_placed_materials(path, ds, pool, len(first_scene.objects) if first_scene is not None else 0)
     support = pool.plan.support_name if pool else None
     if support is not None and first_scene.instance_id(support) in varying:
         raise ConfigError(f"{path}: placement.support: {support!r} changes between frames (dataset.vary): the objects are placed on it as frame 0 has it")
@@ -281,4 +291,5 @@ def plan_dataset(path: str | Path) -> DatasetPlan:
     return DatasetPlan(path=abs_path, raw=base, dataset=ds, seed=cfg.seed, count=count, name=cfg.name or path.stem,
                        kernels=tuple(kernels), cameras=tuple(c.name for c in loaded.rig) if loaded.rig else (),
                        varying_objects=tuple(sorted(varying)), varying_lights=tuple(sorted(varying_lights)),
-                       fingerprint=fingerprint(raw, Path(loaded.cfg.scene.file)), placement=pool)
+                       fingerprint=fingerprint(raw, Path(loaded.cfg.scene.file)), placement=pool,
+                       placed_materials=materials)

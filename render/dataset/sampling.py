@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from ..seeds import FrameSeeds
-from .spec import HSV, DatasetCfg, ObjectView, Orbit, SphereCap, Vary, span
+from .spec import HSV, PLACED_PREFIX, DatasetCfg, ObjectView, Orbit, SphereCap, Vary, span
 
 
 def _plain(x):
@@ -109,6 +109,8 @@ def frame_values(ds: DatasetCfg, seed: int, index: int) -> dict:
     :mod:`render.dataset.views`, which needs the scene: it is left out here.
     ``files`` distributions must have been expanded into choices
     (:func:`render.dataset.views.expand_files`, done when the dataset is planned).
+    A placed group's material (``placement.groups.<name>.material.<field>``)
+    is drawn per placed object by :mod:`render.dataset.placed_materials`: left out too.
     """
     values = {}
     if ds.sweep:
@@ -119,7 +121,7 @@ def frame_values(ds: DatasetCfg, seed: int, index: int) -> dict:
             values[key] = copy.deepcopy(ds.sweep[key][choice])
     seeds = FrameSeeds(seed, index)
     for key, spec in ds.vary.items():
-        if isinstance(spec, ObjectView):
+        if isinstance(spec, ObjectView) or key.startswith(PLACED_PREFIX):
             continue
         values[key] = draw(spec, seeds.vary_rng(key))
         if spec.orbit is not None:

@@ -238,6 +238,9 @@ class Vary(Strict):
         return self
 
 
+#: the prefix of a placed group's material keys, ``placement.groups.<name>.material.<field>``: drawn per
+#: placed object (render.dataset.placed_materials), not set in the frame's config
+PLACED_PREFIX = "placement.groups."
 #: the key a view of an object (:class:`ObjectView`) sets, with ``camera.position``
 VIEW_KEY = "camera.look_at"
 Distribution = typed_union({"table": Vary, "view": ObjectView}, "a table with one distribution",

@@ -32,6 +32,7 @@ from ..labels.bop import write_masks
 from . import views
 from .exporters import depth_png_mm
 from .placed import arrange
+from .placed_materials import apply as apply_materials
 from .plan import stem as frame_stem
 
 if TYPE_CHECKING:
@@ -57,7 +58,9 @@ class _State:
         set_default_threads(threads)
         # one loaded scene per camera (a rig's cameras differ in size and model: kernels of their own)
         per_camera = [c.loaded for c in loaded.rig] if loaded.rig else [loaded]
-        self.pipelines = [FramePipeline(cam, spec) for cam, spec in zip(per_camera, plan.kernels)]
+        # the slots of a placed group whose materials vary: materials (and shapegroups) of their own
+        own = plan.placed_materials.load if plan.placed_materials is not None else None
+        self.pipelines = [FramePipeline(cam, spec, own) for cam, spec in zip(per_camera, plan.kernels)]
         self.frames = 0
 
 
@@ -136,10 +139,14 @@ def frame_job(plan: DatasetPlan, index: int, out_root: str | Path | None = None,
         if plan.placement is not None:  # placed from the frame's seed, shown on the pool: the frame's scene gains its objects
             arranged = arrange(plan.placement, loaded, plan.seed, index, [p.engine for p in state.pipelines])
             loaded = arranged.loaded
+        drawn = {}
+        if arranged is not None and plan.placed_materials is not None:  # drawn per placed object, set on its slot
+            drawn = apply_materials(plan.placed_materials, plan.seed, index, arranged.shown, [p.engine for p in state.pipelines])
         view = None
         if views.view_of(plan.dataset) is not None:  # the camera's pose is the first try that sees the target
             view = views.choose(plan, index, values, state.pipelines[0].engine)
             values, loaded = view.values, view.loaded if arranged is None else view.loaded.with_scene(loaded.scene)
+        values = {**values, **drawn}
         root = Path(out_root) if out_root is not None else Path(tempfile.mkdtemp(prefix="render-frame-", dir=_scratch()))
         try:
             stem = frame_stem(index)

@@ -30,10 +30,21 @@ Conventions and limits (Mitsuba 3.9.1):
   TEXCOORD_0 (a material mixing the two sets reads set 0 throughout).
 * Materials are :mod:`render.engine.materials`' (``principled_bsdf``,
   ``emitter_of``); one BSDF object per material, shared by its parts.
+* An object with materials of its own (``own``, a dataset's placed
+  objects whose materials vary per instance, :mod:`render.dataset.placed_materials`)
+  gets a ``shapegroup`` of its own: Mitsuba's ``instance`` has no BSDF of
+  its own, so per-instance BSDFs need per-instance groups (the meshes are
+  held once per object). In each of the file's materials the fields of
+  :data:`OWN_FIELDS` it is given become constants (their textures, and a
+  base colour's vertex colours, are dropped) or, for ``base_color.file``,
+  an image on the mesh's texture coordinates; the frame sets them through
+  ``mi.traverse`` of the BSDF (:func:`own_parameter`). Its other fields
+  stay the file's.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import re
 from typing import TYPE_CHECKING
 
@@ -44,6 +55,9 @@ if TYPE_CHECKING:
     from ..scene.asset_data import Asset, MeshPart, PrincipledMaterial
 
 _EMITTER = re.compile(r"^obj(\d+)_emitter\d+$")
+#: the material fields an object's own materials take per frame -> the BSDF parameter (below the ``principled``) set
+OWN_FIELDS = {"base_color": "base_color.value", "base_color.file": "base_color.data",
+              "roughness": "roughness.value", "metallic": "metallic.value"}
 
 
 def emitter_key(instance_id: int, k: int) -> str:
@@ -77,6 +91,41 @@ def material_dicts(mat: PrincipledMaterial, vertex_colors: bool) -> tuple[dict, 
 
     bsdf = principled_bsdf(mat)
     return (_with_vertex_colors(bsdf) if vertex_colors else bsdf), emitter_of(mat)
+
+
+def own_material(mat: PrincipledMaterial, own: dict) -> PrincipledMaterial:
+    """``mat`` with the constant fields of ``own`` (field -> load-time value) set: a copy, the file's other fields kept."""
+    changes = {f: (tuple(v) if f == "base_color" else float(v)) for f, v in own.items() if f in ("base_color", "roughness", "metallic")}
+    if "base_color.file" in own:
+        changes["base_color"] = (1.0, 1.0, 1.0)  # replaced by the image in own_bsdf
+    return dataclasses.replace(mat, **changes)
+
+
+def _principled(bsdf: dict) -> dict:
+    """The ``principled`` dict inside ``bsdf``'s wrappers (mask, twosided, normalmap, bumpmap)."""
+    return bsdf if bsdf["type"] == "principled" else _principled(bsdf["bsdf"])
+
+
+def own_bsdf(mat: PrincipledMaterial, own: dict) -> dict:
+    """The BSDF dict of ``mat`` as an object with materials of its own has it (:func:`own_material`).
+
+    ``own["base_color.file"]``, when given, is the image file the base colour
+    reads at load time (decoded as a scene's image texture, :func:`render.engine.scene_builder.texture_dict`).
+    """
+    from ..scene.description import ImageTexture
+    from .materials import principled_bsdf
+    from .scene_builder import texture_dict
+
+    bsdf = principled_bsdf(own_material(mat, own))
+    if "base_color.file" in own:
+        _principled(bsdf)["base_color"] = texture_dict(ImageTexture(type="image", file=own["base_color.file"]), (1.0, 1.0))
+    return bsdf
+
+
+def own_parameter(params, field: str) -> str:
+    """The key of ``mi.traverse(bsdf)`` that sets ``field`` (:data:`OWN_FIELDS`) of an own material's BSDF."""
+    name = OWN_FIELDS[field]
+    return next(k for k in params.keys() if k == name or k.endswith("." + name))
 
 
 def uv_set(mat: PrincipledMaterial | None) -> int:
@@ -116,7 +165,7 @@ def _mesh(name: str, part: MeshPart, bsdf, emitter, matrix: np.ndarray | None, b
 
 
 def add_asset(d: dict, instance_id: int, asset: Asset, to_world: np.ndarray, override_bsdf: dict | None = None,
-              shared: dict | None = None, shared_key=None) -> None:
+              shared: dict | None = None, shared_key=None, own: dict | None = None) -> list:
     """Put an asset into the scene dict ``d``: its ``shapegroup`` and the ``instance`` ``obj<N>`` placing it.
 
     Parameters
@@ -137,28 +186,47 @@ def add_asset(d: dict, instance_id: int, asset: Asset, to_world: np.ndarray, ove
         are held once. Emissive parts are world-space meshes of each object.
     shared_key : hashable, optional
         This object's key in ``shared``.
+    own : dict, optional
+        Materials of its own: field of :data:`OWN_FIELDS` -> its load-time
+        value (an RGB triple, a number, an image file). The object gets a
+        group of its own (``shared`` is not used) and each material of the
+        file becomes :func:`own_bsdf`.
+
+    Returns
+    -------
+    list of mi.BSDF
+        The BSDFs of this object's materials, one per material (with ``own``: its own, set per frame).
     """
     from ..scene.asset_data import PrincipledMaterial
+    from .materials import emitter_of
 
     key = f"obj{instance_id}"  # scene_builder.shape_key, the id every object's shape has
+    if own is not None:
+        shared = None
     group_obj = shared.get(shared_key) if shared is not None else None
     default = PrincipledMaterial()
     group, emitting = {"type": "shapegroup"}, 0
     made = {}
+    recoloured = own is not None and bool(own.keys() & {"base_color", "base_color.file"})  # vertex colours dropped
     for k, part in enumerate(asset.parts):
         mat = asset.materials[part.material] if part.material is not None else default
         constant = not hasattr(mat.base_color, "data")
-        colors = part.colors is not None and constant and override_bsdf is None
+        colors = part.colors is not None and constant and override_bsdf is None and not recoloured
         cache = (part.material, colors)
         if cache not in made:  # one BSDF object per material: shared by its parts
-            bsdf, emitter = (override_bsdf, None) if override_bsdf is not None else material_dicts(mat, colors)
+            if override_bsdf is not None:
+                bsdf, emitter = override_bsdf, None
+            elif own is not None:
+                bsdf, emitter = own_bsdf(mat, own), emitter_of(mat)
+            else:
+                bsdf, emitter = material_dicts(mat, colors)
             made[cache] = mi.load_dict(bsdf), emitter
         bsdf, emitter = made[cache]
         base = (mat.base_color if not isinstance(mat.base_color, (int, float)) else (mat.base_color,) * 3) if colors else None
         if emitter is None:
             if group_obj is not None:  # the shared group holds it already
                 continue
-            group[f"part{k}"] = _mesh(f"{key}_part{k}", part, bsdf, None, None, base, uv_set(None if override_bsdf else mat))
+            group[f"part{k}"] = _mesh(f"{key}_part{k}", part, bsdf, None, None, base, uv_set(None if override_bsdf else own_material(mat, own) if own else mat))
         else:
             ekey = emitter_key(instance_id, emitting)
             d[ekey] = _mesh(ekey, part, bsdf, emitter, to_world, base, uv_set(mat))
@@ -169,3 +237,4 @@ def add_asset(d: dict, instance_id: int, asset: Asset, to_world: np.ndarray, ove
             shared[shared_key] = group_obj
     if group_obj is not None:
         d[key] = {"type": "instance", "shape": group_obj, "to_world": mi.ScalarTransform4f(np.asarray(to_world, float).tolist())}
+    return [bsdf for bsdf, _ in made.values()]

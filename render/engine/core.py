@@ -73,9 +73,14 @@ class Engine:
     film_weights : tuple, optional
         ``(wavelengths_nm (n,), weights (3, n))`` of a spectral film; ``None``
         for RGB. Required when ``spec.spectral_film``.
+    own_materials : dict of int -> dict, optional
+        Asset objects (instance id) whose materials are set per frame
+        (:meth:`set_asset_materials`): field -> load-time value
+        (:func:`render.engine.asset_builder.add_asset`). Each gets a
+        shapegroup of its own.
     """
 
-    def __init__(self, loaded, spec: KernelSpec | None = None, film_weights=None):
+    def __init__(self, loaded, spec: KernelSpec | None = None, film_weights=None, own_materials: dict | None = None):
         cfg = loaded.cfg
         self.spec = spec = spec if spec is not None else KernelSpec.of(loaded)
         if spec.spectral_film != (film_weights is not None):
@@ -110,7 +115,8 @@ class Engine:
             if loaded.scene is not None:
                 from .scene_builder import build_dict
 
-                d = build_dict(loaded.scene)
+                self._own_bsdfs = {}  # instance id -> its own BSDFs (own_materials), set by set_asset_materials
+                d = build_dict(loaded.scene, own_materials, self._own_bsdfs)
                 d["sensor"] = sensor
                 d["integrator"] = integrator
                 self.scene = mi.load_dict(d, optimize=False)
@@ -125,7 +131,7 @@ class Engine:
                 from .xml_scene import load_xml
 
                 self.scene, self.object_names = load_xml(mi, loaded, sensor, integrator)
-                self._groups = {}
+                self._groups, self._own_bsdfs = {}, {}
         except (SceneError, EngineError):
             raise
         except Exception as e:  # Mitsuba's own loader: broken meshes, textures, XML
@@ -141,6 +147,7 @@ class Engine:
         self._mesh_at_load = {}  # shape id -> (vertices, normals) of a mesh at its load-time pose
         self._ghost_pass = None
         self._pixels = {}  # (kind, file, encoding) -> the TensorXf a load makes of an image (set_objects, set_lights)
+        self._own_params = {}  # instance id -> mi.traverse of each of its own BSDFs
 
     # ------------------------------------------------------------ loading
     def _instance_table(self):
@@ -270,6 +277,39 @@ class Engine:
                 if isinstance(value, float) and parameter in params:  # a Python float would be a literal: a new kernel
                     params[parameter] = dr.opaque(mi.Float, value)
         params.update()
+
+    def set_asset_materials(self, materials: dict) -> None:
+        """Set the own materials of asset objects (``own_materials`` at load) through ``mi.traverse``: data only, no recompile.
+
+        Parameters
+        ----------
+        materials : dict of int -> dict
+            Load-time instance id -> field -> value, the fields of
+            :data:`~render.engine.asset_builder.OWN_FIELDS` it was loaded
+            with: ``base_color`` an RGB triple (linear), ``roughness`` and
+            ``metallic`` numbers in [0, 1], ``base_color.file`` an image file
+            (read once per file, decoded as a scene's image texture). Every
+            material of the object's file takes them.
+        """
+        import drjit as dr
+
+        from ..scene.description import ImageTexture
+        from .asset_builder import own_parameter
+
+        mi = self.mi
+        for iid, values in materials.items():
+            if iid not in self._own_params:
+                self._own_params[iid] = [mi.traverse(bsdf) for bsdf in self._own_bsdfs[iid]]
+            for params in self._own_params[iid]:
+                for field, value in values.items():
+                    key = own_parameter(params, field)
+                    if field == "base_color":
+                        params[key] = mi.Color3f(*value)
+                    elif field == "base_color.file":
+                        params[key] = self._image(ImageTexture(type="image", file=value))
+                    else:  # a Python float would be a literal: a new kernel
+                        params[key] = dr.opaque(mi.Float, value)
+                params.update()
 
     def set_instances(self, shape_of: dict, names: list) -> None:
         """Label a frame's objects with ids of their own: the shapes a loaded scene holds, renumbered (numpy only).

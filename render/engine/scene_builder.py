@@ -194,13 +194,26 @@ def _shape(obj):
     return {"type": kind}
 
 
-def build_dict(scene: Scene) -> dict:
-    """Mitsuba dict (without sensor and integrator) for our scene description."""
+def build_dict(scene: Scene, own: dict | None = None, bsdfs: dict | None = None) -> dict:
+    """Mitsuba dict (without sensor and integrator) for our scene description.
+
+    Parameters
+    ----------
+    scene : render.scene.description.Scene
+    own : dict of int -> dict, optional
+        Asset objects (instance id) with materials of their own, set per
+        frame: field -> load-time value (:func:`render.engine.asset_builder.add_asset`).
+    bsdfs : dict, optional
+        Filled with instance id -> the BSDF objects of each object of ``own``.
+    """
     d = {"type": "scene"}
     shared = {}  # an asset file's shapegroup, instanced by every object of it (same node and material)
+    own = own or {}
     for i, obj in enumerate(scene.objects, start=1):
         if obj.shape == "asset":
-            _asset(d, i, obj, scene, shared)
+            made = _asset(d, i, obj, scene, shared, own.get(i))
+            if i in own and bsdfs is not None:
+                bsdfs[i] = made
             continue
         shape = _shape(obj)
         shape["to_world"] = _transform(object_to_world(obj))
@@ -218,15 +231,15 @@ def build_dict(scene: Scene) -> dict:
     return d
 
 
-def _asset(d: dict, instance_id: int, obj, scene, shared: dict) -> None:
-    """An asset object: its shapegroup (one per file, node and material) and instance (:mod:`render.engine.asset_builder`)."""
+def _asset(d: dict, instance_id: int, obj, scene, shared: dict, own: dict | None) -> list:
+    """An asset object: its shapegroup (one per file, node and material, or its own) and instance; its BSDFs (:mod:`render.engine.asset_builder`)."""
     from ..scene.asset_nodes import object_asset
     from .asset_builder import add_asset
 
     material = scene.material_of(obj)
     override = _bsdf(material, (1.0, 1.0)) if obj.replaces_materials else None
     key = (str(obj.file), obj.units, obj.node, material.model_dump_json() if obj.replaces_materials else None)
-    add_asset(d, instance_id, object_asset(obj.file, obj.units, obj.node), object_to_world(obj), override, shared, key)
+    return add_asset(d, instance_id, object_asset(obj.file, obj.units, obj.node), object_to_world(obj), override, shared, key, own)
 
 
 def spot_to_world(light) -> mi.ScalarTransform4f:

@@ -122,10 +122,10 @@ def own_bsdf(mat: PrincipledMaterial, own: dict) -> dict:
     return bsdf
 
 
-def own_parameter(params, field: str) -> str:
-    """The key of ``mi.traverse(bsdf)`` that sets ``field`` (:data:`OWN_FIELDS`) of an own material's BSDF."""
+def own_parameter(params, field: str) -> str | None:
+    """The key of ``mi.traverse(bsdf)`` that sets ``field`` (:data:`OWN_FIELDS`) of an own material's BSDF (``None``: it has none)."""
     name = OWN_FIELDS[field]
-    return next(k for k in params.keys() if k == name or k.endswith("." + name))
+    return next((k for k in params.keys() if k == name or k.endswith("." + name)), None)
 
 
 def uv_set(mat: PrincipledMaterial | None) -> int:

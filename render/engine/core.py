@@ -147,7 +147,8 @@ class Engine:
         self._mesh_at_load = {}  # shape id -> (vertices, normals) of a mesh at its load-time pose
         self._ghost_pass = None
         self._pixels = {}  # (kind, file, encoding) -> the TensorXf a load makes of an image (set_objects, set_lights)
-        self._own_params = {}  # instance id -> mi.traverse of each of its own BSDFs
+        self._own_params = {}  # instance id -> per own BSDF, (field -> its key in the scene's mi.traverse, the BSDF's mi.traverse)
+        self._param_owners = None  # (id of the object holding a parameter, its name) -> its key in the scene's mi.traverse
 
     # ------------------------------------------------------------ loading
     def _instance_table(self):
@@ -297,19 +298,46 @@ class Engine:
         from .asset_builder import own_parameter
 
         mi = self.mi
+        if self._object_params is None:
+            self._object_params = mi.traverse(self.scene)
+        params = self._object_params
+        images = []
         for iid, values in materials.items():
             if iid not in self._own_params:
-                self._own_params[iid] = [mi.traverse(bsdf) for bsdf in self._own_bsdfs[iid]]
-            for params in self._own_params[iid]:
+                self._own_params[iid] = self._scene_keys(params, self._own_bsdfs[iid])
+            for keys, own in self._own_params[iid]:
                 for field, value in values.items():
-                    key = own_parameter(params, field)
                     if field == "base_color":
-                        params[key] = mi.Color3f(*value)
+                        params[keys[field]] = mi.Color3f(*value)
                     elif field == "base_color.file":
-                        params[key] = self._image(ImageTexture(type="image", file=value))
+                        images.append((own, own_parameter(own, field), self._image(ImageTexture(type="image", file=value))))
                     else:  # a Python float would be a literal: a new kernel
-                        params[key] = dr.opaque(mi.Float, value)
-                params.update()
+                        params[keys[field]] = dr.opaque(mi.Float, value)
+        params.update()
+        # a bitmap given new pixels derives its state from them lazily: one bitmap at a time, each through its own
+        # BSDF's parameters, evaluated now (one update of them all fuses their work into a kernel that differs with
+        # the frame's mix of images; left lazy, the next update evaluates it, a kernel of its own)
+        for own, key, pixels in images:
+            own[key] = pixels
+            own.update()
+            dr.eval(own[key])
+
+    def _scene_keys(self, params, bsdfs) -> list:
+        """Per BSDF of ``bsdfs``: field -> the key of ``params`` (the scene's ``mi.traverse``) that sets it, and the BSDF's own traverse.
+
+        The scene names a shapegroup's BSDFs by traversal order (``shape_3.part0.bsdf...``): a parameter is
+        found by the object that holds it (a texture of the BSDF) and its name.
+        """
+        from .asset_builder import OWN_FIELDS, own_parameter
+
+        if self._param_owners is None:
+            self._param_owners = {(id(node), key.rsplit(".", 1)[-1]): key for key, (_, _, node, _) in params.properties.items()}
+        out = []
+        for own in map(self.mi.traverse, bsdfs):
+            names = {field: own_parameter(own, field) for field in OWN_FIELDS}
+            out.append(({field: self._param_owners[(id(own.properties[name][2]), name.rsplit(".", 1)[-1])]
+                         for field, name in names.items() if name is not None}, own))  # None: not loaded with this field
+        return out
 
     def set_instances(self, shape_of: dict, names: list) -> None:
         """Label a frame's objects with ids of their own: the shapes a loaded scene holds, renumbered (numpy only).

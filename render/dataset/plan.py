@@ -118,7 +118,7 @@ class DatasetPlan:
     varying_lights: tuple
     fingerprint: str
     placement: Optional[Pool]
-    placed_materials: Optional[PlacedMaterials] = None
+    placed_materials: Optional[PlacedMaterials]
 
     def values(self, index: int) -> dict:
         """Dotted key -> sampled value of frame ``index`` (a view's pose: its first try, :mod:`render.dataset.views`)."""

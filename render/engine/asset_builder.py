@@ -109,16 +109,15 @@ def _principled(bsdf: dict) -> dict:
 def own_bsdf(mat: PrincipledMaterial, own: dict) -> dict:
     """The BSDF dict of ``mat`` as an object with materials of its own has it (:func:`own_material`).
 
-    ``own["base_color.file"]``, when given, is the image file the base colour
-    reads at load time (decoded as a scene's image texture, :func:`render.engine.scene_builder.texture_dict`).
+    ``own["base_color.file"]``, when given, is the Mitsuba texture dict the
+    base colour reads at load time (a scene's image texture:
+    :func:`render.engine.scene_builder.texture_dict`).
     """
-    from ..scene.description import ImageTexture
     from .materials import principled_bsdf
-    from .scene_builder import texture_dict
 
     bsdf = principled_bsdf(own_material(mat, own))
     if "base_color.file" in own:
-        _principled(bsdf)["base_color"] = texture_dict(ImageTexture(type="image", file=own["base_color.file"]), (1.0, 1.0))
+        _principled(bsdf)["base_color"] = own["base_color.file"]
     return bsdf
 
 
@@ -188,7 +187,7 @@ def add_asset(d: dict, instance_id: int, asset: Asset, to_world: np.ndarray, ove
         This object's key in ``shared``.
     own : dict, optional
         Materials of its own: field of :data:`OWN_FIELDS` -> its load-time
-        value (an RGB triple, a number, an image file). The object gets a
+        value (an RGB triple, a number, an image's texture dict). The object gets a
         group of its own (``shared`` is not used) and each material of the
         file becomes :func:`own_bsdf`.
 

@@ -202,7 +202,7 @@ def build_dict(scene: Scene, own: dict | None = None, bsdfs: dict | None = None)
     scene : render.scene.description.Scene
     own : dict of int -> dict, optional
         Asset objects (instance id) with materials of their own, set per
-        frame: field -> load-time value (:func:`render.engine.asset_builder.add_asset`).
+        frame: field -> load-time value (:func:`render.engine.asset_builder.add_asset`; ``base_color.file``: an image file).
     bsdfs : dict, optional
         Filled with instance id -> the BSDF objects of each object of ``own``.
     """
@@ -234,11 +234,14 @@ def build_dict(scene: Scene, own: dict | None = None, bsdfs: dict | None = None)
 def _asset(d: dict, instance_id: int, obj, scene, shared: dict, own: dict | None) -> list:
     """An asset object: its shapegroup (one per file, node and material, or its own) and instance; its BSDFs (:mod:`render.engine.asset_builder`)."""
     from ..scene.asset_nodes import object_asset
+    from ..scene.description import ImageTexture
     from .asset_builder import add_asset
 
     material = scene.material_of(obj)
     override = _bsdf(material, (1.0, 1.0)) if obj.replaces_materials else None
     key = (str(obj.file), obj.units, obj.node, material.model_dump_json() if obj.replaces_materials else None)
+    if own is not None and "base_color.file" in own:  # the image a frame swaps, loaded as a scene's image texture
+        own = {**own, "base_color.file": texture_dict(ImageTexture(type="image", file=own["base_color.file"]), (1.0, 1.0))}
     return add_asset(d, instance_id, object_asset(obj.file, obj.units, obj.node), object_to_world(obj), override, shared, key, own)
 
 

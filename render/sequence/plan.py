@@ -386,7 +386,7 @@ def plan_sequence(path: str | Path, raw: Optional[dict] = None, overrides: Optio
     plan = SequencePlan(
         path=path.resolve(), raw=base, dataset=DatasetCfg(frames=count), seed=loaded.cfg.seed, count=count,
         name=loaded.cfg.name or path.stem, kernels=(), cameras=(), varying_objects=(), varying_lights=(),
-        fingerprint=fingerprint(raw, Path(loaded.cfg.scene.file)), placement=None,
+        fingerprint=fingerprint(raw, Path(loaded.cfg.scene.file)), placement=None, placed_materials=None,
         sequence=seq, camera_track=camera_track, static_pose=(loaded.camera.R.tolist(), loaded.camera.t.tolist()),
         objects=tuple(objects), window_s=window, flow=loaded.cfg.outputs.flow, emissions=tuple(emissions), events=events)
     first = plan.frame(0)[1]

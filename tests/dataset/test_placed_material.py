@@ -25,6 +25,7 @@ import pytest
 from PIL import Image
 
 from render.dataset import worker
+from render.dataset.placed_materials import FIELDS
 from render.dataset.plan import plan_dataset
 from render.dataset.worker import frame_job
 from render.errors import ConfigError
@@ -220,7 +221,7 @@ BAD = [
     ('"placement.groups.cups.material.roughness" = { uniform = [0.1, 0.9] }',
      '"placement.groups.cups.material.roughness": no placement group named \'cups\' (groups: \'targets\', \'rings\')'),
     ('"placement.groups.targets.material.ior" = { uniform = [1.3, 1.6] }',
-     '"placement.groups.targets.material.ior": a placed object\'s material cannot take \'ior\' (it varies base_color, base_color.file, roughness, metallic)'),
+     f'"placement.groups.targets.material.ior": a placed object\'s material cannot take \'ior\' (it varies {", ".join(FIELDS)})'),
     ('"placement.groups.rings.material.base_color.file" = { files = "nothing/*.png" }',
      '"placement.groups.rings.material.base_color.file".files: \'nothing/*.png\' matches no file'),
     ('"placement.groups.targets.material.roughness" = { uniform = [0.5, 1.5] }',

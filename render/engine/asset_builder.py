@@ -32,9 +32,13 @@ Conventions and limits (Mitsuba 3.9.1):
   ``emitter_of``); one BSDF object per material, shared by its parts.
 * An object with materials of its own (``own``, a dataset's placed
   objects whose materials vary per instance, :mod:`render.dataset.placed_materials`)
-  gets a ``shapegroup`` of its own: Mitsuba's ``instance`` has no BSDF of
-  its own, so per-instance BSDFs need per-instance groups (the meshes are
-  held once per object). In each of the file's materials the fields of
+  is not instanced: Mitsuba's ``instance`` has no BSDF of its own, so
+  per-instance BSDFs need per-instance meshes. Its parts are world-space
+  meshes under the ids ``obj<N>_mesh<k>`` (:func:`mesh_key`), re-posed as
+  an emissive part is (a shapegroup per object would do too, but Dr.Jit
+  traces every shapegroup's nested calls anew in every launch: measured,
+  75 of them added 3.3 s to a 64 x 48 frame's render, world-space meshes
+  nothing). In each of the file's materials the fields of
   :data:`OWN_FIELDS` it is given become constants (their textures, and a
   base colour's vertex colours, are dropped) or, for ``base_color.file``,
   an image on the mesh's texture coordinates; the frame sets them through
@@ -54,7 +58,7 @@ import numpy as np
 if TYPE_CHECKING:
     from ..scene.asset_data import Asset, MeshPart, PrincipledMaterial
 
-_EMITTER = re.compile(r"^obj(\d+)_emitter\d+$")
+_WORLD_PART = re.compile(r"^obj(\d+)_(?:emitter|mesh)\d+$")
 #: the material fields an object's own materials take per frame -> the BSDF parameter (below the ``principled``) set
 OWN_FIELDS = {"base_color": "base_color.value", "base_color.file": "base_color.data",
               "roughness": "roughness.value", "metallic": "metallic.value"}
@@ -65,9 +69,14 @@ def emitter_key(instance_id: int, k: int) -> str:
     return f"obj{instance_id}_emitter{k}"
 
 
-def emitter_instance(shape_id: str) -> int:
-    """The instance id in an emissive part's shape id (0 when it is not one)."""
-    m = _EMITTER.match(shape_id)
+def mesh_key(instance_id: int, k: int) -> str:
+    """The shape id of the k-th part of an asset with materials of its own (not instanced: world-space vertices)."""
+    return f"obj{instance_id}_mesh{k}"
+
+
+def world_part_instance(shape_id: str) -> int:
+    """The instance id in a world-space part's shape id (an emissive part's, an own-material asset's; 0 when it is not one)."""
+    m = _WORLD_PART.match(shape_id)
     return int(m.group(1)) if m else 0
 
 
@@ -187,9 +196,10 @@ def add_asset(d: dict, instance_id: int, asset: Asset, to_world: np.ndarray, ove
         This object's key in ``shared``.
     own : dict, optional
         Materials of its own: field of :data:`OWN_FIELDS` -> its load-time
-        value (an RGB triple, a number, an image's texture dict). The object gets a
-        group of its own (``shared`` is not used) and each material of the
-        file becomes :func:`own_bsdf`.
+        value (an RGB triple, a number, an image's texture dict). The object's
+        parts become world-space meshes of its own (:func:`mesh_key`; no
+        shapegroup, ``shared`` is not used) and each material of the file
+        becomes :func:`own_bsdf`.
 
     Returns
     -------
@@ -201,7 +211,7 @@ def add_asset(d: dict, instance_id: int, asset: Asset, to_world: np.ndarray, ove
 
     key = f"obj{instance_id}"  # scene_builder.shape_key, the id every object's shape has
     if own is not None:
-        shared = None
+        shared = None  # nothing of it is shared: its parts are meshes of its own
     group_obj = shared.get(shared_key) if shared is not None else None
     default = PrincipledMaterial()
     group, emitting = {"type": "shapegroup"}, 0
@@ -222,10 +232,12 @@ def add_asset(d: dict, instance_id: int, asset: Asset, to_world: np.ndarray, ove
             made[cache] = mi.load_dict(bsdf), emitter
         bsdf, emitter = made[cache]
         base = (mat.base_color if not isinstance(mat.base_color, (int, float)) else (mat.base_color,) * 3) if colors else None
-        if emitter is None:
+        if own is not None and emitter is None:
+            d[mesh_key(instance_id, k)] = _mesh(mesh_key(instance_id, k), part, bsdf, None, to_world, base, uv_set(own_material(mat, own)))
+        elif emitter is None:
             if group_obj is not None:  # the shared group holds it already
                 continue
-            group[f"part{k}"] = _mesh(f"{key}_part{k}", part, bsdf, None, None, base, uv_set(None if override_bsdf else own_material(mat, own) if own else mat))
+            group[f"part{k}"] = _mesh(f"{key}_part{k}", part, bsdf, None, None, base, uv_set(None if override_bsdf else mat))
         else:
             ekey = emitter_key(instance_id, emitting)
             d[ekey] = _mesh(ekey, part, bsdf, emitter, to_world, base, uv_set(mat))

@@ -157,11 +157,11 @@ class Engine:
 
         mi = self.mi
         pairs = []
-        from .asset_builder import emitter_instance
+        from .asset_builder import world_part_instance
 
         for shape in self.scene.shapes():
             sid = shape.id()
-            inst = int(sid[3:]) if sid.startswith("obj") and sid[3:].isdigit() else emitter_instance(sid)
+            inst = int(sid[3:]) if sid.startswith("obj") and sid[3:].isdigit() else world_part_instance(sid)
             rid = int(dr.reinterpret_array(mi.UInt32, mi.ShapePtr(shape))[0])
             pairs.append((rid, inst))
         table = np.zeros(max([r for r, _ in pairs], default=0) + 1, np.uint32)
@@ -261,7 +261,7 @@ class Engine:
                 params[f"{key}.to_world"] = mi.AffineTransform4f(matrix)
             elif obj.shape != "asset":
                 self._pose_mesh(params, key, relative)
-            for ekey in self._emitter_parts(iid):  # an asset's emissive parts: world-space meshes
+            for ekey in self._world_parts(iid):  # an asset's emissive parts, an own-material asset's parts: world-space meshes
                 self._pose_mesh(params, ekey, relative)
             if obj.shape == "asset":
                 continue
@@ -456,11 +456,11 @@ class Engine:
             params[f"light{index}.intensity.value"] = mi.Color3f(*[float(c) for c in rgb])
         params.update()
 
-    def _emitter_parts(self, iid: int) -> list[str]:
-        """Shape ids of an asset's emissive parts (not instanced, :mod:`render.engine.asset_builder`)."""
-        from .asset_builder import emitter_instance
+    def _world_parts(self, iid: int) -> list[str]:
+        """Shape ids of an asset's world-space parts: emissive, or all of an own-material asset's (:mod:`render.engine.asset_builder`)."""
+        from .asset_builder import world_part_instance
 
-        return [s.id() for s in self.scene.shapes() if emitter_instance(s.id()) == iid]
+        return [s.id() for s in self.scene.shapes() if world_part_instance(s.id()) == iid]
 
     def _pose_mesh(self, params, key, relative):
         """Set a mesh's vertices (and normals) to ``relative`` (4x4) applied to its load-time pose."""
@@ -733,25 +733,28 @@ class Engine:
         return out.reshape(n, self.height, W)
 
     def _shapes_of(self, iid: int, shapes: dict) -> dict:
-        """The shapes of object ``iid`` by id: its own, an asset's ``shapegroup`` and its emissive parts."""
-        from .asset_builder import emitter_instance
+        """The shapes of object ``iid`` by id: its own, an asset's ``shapegroup`` and its world-space parts."""
+        from .asset_builder import world_part_instance
         from .scene_builder import shape_key
 
         key = shape_key(iid)
         out = {f"{key}_group": self._groups[key]} if key in self._groups else {}
-        out.update({k: s for k, s in shapes.items() if k == key or emitter_instance(k) == iid})
+        out.update({k: s for k, s in shapes.items() if k == key or world_part_instance(k) == iid})
         return out
 
     def object_bounds(self, instance_id: int) -> tuple[np.ndarray, np.ndarray]:
         """World-space axis-aligned bounds ``(lo, hi)`` (m, (3,) each) of an object as this frame poses it."""
+        from .asset_builder import world_part_instance
         from .scene_builder import shape_key
 
-        key = shape_key(self._load_id(instance_id))
+        iid = self._load_id(instance_id)
+        key = shape_key(iid)
         shape = next((s for s in self.scene.shapes() if s.id() == key), None)
-        if shape is None:
+        # an own-material asset has no shape of that id: its world-space parts' bounds
+        boxes = [shape.bbox()] if shape is not None else [s.bbox() for s in self.scene.shapes() if world_part_instance(s.id()) == iid]
+        if not boxes:
             raise EngineError(f"no shape for instance id {instance_id}")
-        box = shape.bbox()
-        return np.array(box.min, float), np.array(box.max, float)
+        return np.min([np.array(b.min, float) for b in boxes], axis=0), np.max([np.array(b.max, float) for b in boxes], axis=0)
 
     def visible_pixels(self, instance_ids) -> dict:
         """Per object, its visible and its amodal pixel counts in this frame's image.

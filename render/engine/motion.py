@@ -29,7 +29,7 @@ import mitsuba as mi
 import numpy as np
 
 from ..errors import EngineError
-from .asset_builder import emitter_instance
+from .asset_builder import world_part_instance
 from .scene_builder import _local_scale, object_to_world, shape_key  # the unit shape's scale, as object_to_world applies it
 
 #: a pose function: seconds since the frame start -> 4x4 local -> world matrix
@@ -66,7 +66,7 @@ class MovingObjects:
                 continue
             key = shape_key(iid)
             # an asset's emissive parts are meshes of their own (not instanced): they move with it
-            keys = [key] * (key in shapes) + sorted(k for k in shapes if emitter_instance(k) == iid)
+            keys = [key] * (key in shapes) + sorted(k for k in shapes if world_part_instance(k) == iid)
             if not keys:
                 raise EngineError(f"object {obj.name!r}: no Mitsuba shape of that id, so it cannot move")
             for k in keys:

@@ -5,10 +5,11 @@ A small dataset (64 x 48, 8 spp) scatters the shipped mug and blob (group
 and the shipped ring (group ``rings``: a base colour image drawn from a
 folder by ``files``) on a grey floor under a constant sky and a directional
 sun. References: a fresh load of the frame's scene in which every placed
-object is a plain scene object whose ``material`` is a principled material
-with the drawn values and the file's other values (Mitsuba renders it with
-the same samples, so the two agree to float32 rounding); the drawn values
-recomputed from the seed in another process; Dr.Jit's kernel history.
+object is a plain scene object (an instance) whose ``material`` is a
+principled material with the drawn values and the file's other values,
+rendered with the same samples: each object's mean radiance agrees within
+its Monte Carlo standard error; the drawn values recomputed from the seed;
+Dr.Jit's kernel history.
 """
 
 from __future__ import annotations
@@ -133,7 +134,10 @@ def _file_material(file: str) -> dict:
 
 
 def _fresh(plan, index: int, sampled: dict, own: bool = True):
-    """A fresh load of frame ``index``'s scene: its placed objects plain scene objects with the drawn materials (``own = False``: the files')."""
+    """A fresh load of frame ``index``'s scene: its placed objects plain scene objects with the drawn materials (``own = False``: the files').
+
+    Returns the radiance (H, W, 3) and the instance ids (H, W) of the placed objects (0 elsewhere), by that load's own ray casts.
+    """
     _, loaded = plan.frame(index)
     objects = []
     for o in place(plan.placement.plan, plan.seed, index).objects:
@@ -146,10 +150,27 @@ def _fresh(plan, index: int, sampled: dict, own: bool = True):
                 material["base_color"] = {"type": "image", "file": sampled[IMAGE][o.name]}
             table["material"] = material
         objects.append(Object.model_validate(table))
+    fixed = len(loaded.scene.objects)
     loaded = loaded.with_scene(loaded.scene.model_copy(update={"objects": [*loaded.scene.objects, *objects]}))
     fresh = engine(loaded)
     counts = fresh.pass_counts(loaded.cfg.render.spp)
-    return fresh.radiance(counts, FrameSeeds(plan.seed, index).mitsuba(len(counts)))
+    ids = fresh.ground_truth()["id"]
+    return fresh.radiance(counts, FrameSeeds(plan.seed, index).mitsuba(len(counts))), np.where(ids > fixed, ids, 0)
+
+
+def _z(image: np.ndarray, ref: np.ndarray, ids: np.ndarray) -> np.ndarray:
+    """Per placed object (rows) and channel, |mean difference| over its pixels in units of that mean's standard error.
+
+    The pool's slots are world-space meshes, the fresh load's objects instances: the same geometry rounded another
+    way, so a sample's path may part from the other's (a grazing hit, an offset ray), each pixel's difference a
+    zero-mean noise when the materials agree. Its standard error is estimated from the differences' own spread.
+    """
+    rows = []
+    for i in np.unique(ids[ids > 0]):
+        d = (image - ref)[ids == i]
+        if len(d) >= 20:  # enough pixels for a spread to mean something
+            rows.append(np.abs(d.mean(0)) / (d.std(0, ddof=1) / np.sqrt(len(d)) + 1e-7))
+    return np.array(rows)
 
 
 @pytest.fixture(scope="module")
@@ -183,14 +204,13 @@ def test_drawn_materials_are_rendered_with_no_kernel_after_the_first_frame(folde
     assert len({f for d in drawn for f in d[IMAGE].values()}) == 2  # both images are swapped in
     for index in (1, 2):
         image = _radiance(out, index)
-        ref = _fresh(plan, index, drawn[index])
-        # the same scene and samples (parked slots are under the floor, out of every path's reach): equal to float32
-        # rounding, values set in place reaching float32 by another path than a load's (test_randomise.py measured up
-        # to 5.5e-4 on a principled BSDF at 0.16 % of values), so 99 % within 1e-4, all within 1e-3
-        rel = np.abs(image - ref) / np.maximum(np.abs(ref), 1e-2)
-        assert np.mean(rel > 1e-4) < 1e-2 and rel.max() < 1e-3, (index, np.mean(rel > 1e-4), rel.max())
-        # negative control: the files' own materials render visibly otherwise (the comparison above can fail)
-        assert np.abs(image - _fresh(plan, index, drawn[index], own=False)).max() > 5e-2
+        ref, ids = _fresh(plan, index, drawn[index])
+        z = _z(image, ref, ids)
+        # 4 objects or so x 3 channels x 2 frames: a false alarm at 5 standard errors has odds of about 1e-5
+        assert len(z) >= 2 and z.max() < 5.0, (index, z)
+        # negative control: the files' own materials are told apart, object by object (the check above can fail)
+        other, _ = _fresh(plan, index, drawn[index], own=False)
+        assert (_z(image, other, ids).max(1) > 5.0).all(), (index, _z(image, other, ids))
 
 
 def test_draws_follow_the_seed_on_two_workers(folder):

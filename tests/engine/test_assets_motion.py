@@ -14,7 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 from render.config import validate_frame
-from render.engine.asset_builder import emitter_instance, emitter_key
+from render.engine.asset_builder import emitter_key, mesh_key, world_part_instance
 from tests.helpers import engine, write
 from tests.scene.gltf_builder import Builder, box, quad
 
@@ -77,5 +77,5 @@ def test_a_moving_asset_is_posed_by_its_velocity(tmp_path):
 
 
 def test_emitter_ids_name_their_object():
-    assert emitter_instance(emitter_key(12, 3)) == 12
-    assert emitter_instance("obj12") == 0 and emitter_instance("obj12_part0") == 0
+    assert world_part_instance(emitter_key(12, 3)) == 12 and world_part_instance(mesh_key(12, 3)) == 12
+    assert world_part_instance("obj12") == 0 and world_part_instance("obj12_part0") == 0

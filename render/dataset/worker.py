@@ -58,7 +58,7 @@ class _State:
         set_default_threads(threads)
         # one loaded scene per camera (a rig's cameras differ in size and model: kernels of their own)
         per_camera = [c.loaded for c in loaded.rig] if loaded.rig else [loaded]
-        # the slots of a placed group whose materials vary: materials (and shapegroups) of their own
+        # the slots of a placed group whose materials vary: meshes and BSDFs of their own
         own = plan.placed_materials.load if plan.placed_materials is not None else None
         self.pipelines = [FramePipeline(cam, spec, own) for cam, spec in zip(per_camera, plan.kernels)]
         self.frames = 0

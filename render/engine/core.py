@@ -149,6 +149,7 @@ class Engine:
         self._pixels = {}  # (kind, file, encoding) -> the TensorXf a load makes of an image (set_objects, set_lights)
         self._own_params = {}  # instance id -> per own BSDF, (field -> its key in the scene's mi.traverse, the BSDF's mi.traverse)
         self._param_owners = None  # (id of the object holding a parameter, its name) -> its key in the scene's mi.traverse
+        self._own_values = {}  # instance id -> field -> the value set_asset_materials gave it last
 
     # ------------------------------------------------------------ loading
     def _instance_table(self):
@@ -290,7 +291,8 @@ class Engine:
             with: ``base_color`` an RGB triple (linear), ``roughness`` and
             ``metallic`` numbers in [0, 1], ``base_color.file`` an image file
             (read once per file, decoded as a scene's image texture). Every
-            material of the object's file takes them.
+            material of the object's file takes them; a field already holding
+            its value is left alone (a parked slot costs nothing).
         """
         import drjit as dr
 
@@ -305,8 +307,11 @@ class Engine:
         for iid, values in materials.items():
             if iid not in self._own_params:
                 self._own_params[iid] = self._scene_keys(params, self._own_bsdfs[iid])
+            held = self._own_values.setdefault(iid, {})
+            changed = {f: v for f, v in values.items() if held.get(f) != v}  # a parked slot keeps its values: nothing to do
+            held.update(changed)
             for keys, own in self._own_params[iid]:
-                for field, value in values.items():
+                for field, value in changed.items():
                     if field == "base_color":
                         params[keys[field]] = mi.Color3f(*value)
                     elif field == "base_color.file":

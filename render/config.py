@@ -273,8 +273,6 @@ def validate_frame(path: Path, raw: dict, values: Optional[dict] = None, in_rig:
         lines.append(f"{path}: outputs.disparity: needs a [rig] of two rectified pinhole cameras")
     if cfg.events is not None and cfg.sequence is None:
         lines.append(f"{path}: events: an event camera needs a [sequence] (its events are in time)")
-    if cfg.placement is not None and cfg.sequence is not None:
-        lines.append(f"{path}: placement: is redone per frame by 'render dataset' (and frame 0 by 'render image'), not yet in a [sequence]")
     if cfg.outputs.flow and cfg.sequence is None:
         lines.append(f"{path}: outputs.flow: optical flow is to the neighbouring frames of a [sequence]")
     if cfg.outputs.object_masks and scene_path.suffix.lower() == ".xml":

@@ -99,6 +99,12 @@ class SequencePlan(DatasetPlan):
         its value at ``t_k`` through its exposure).
     events : EventsCfg or None
         The ``[events]`` table: an event camera on the sequence.
+    placed : tuple of render.sequence.placed.PlacedObject
+        A ``[placement]``'s objects (placed once; with physics each also in
+        ``objects``, moving along its recorded fall), after the scene file's
+        objects: labelled ones, then distractors.
+    placement_report : dict or None
+        The placement's report: every frame's JSON ``placement`` block.
     """
 
     sequence: SequenceCfg
@@ -109,6 +115,8 @@ class SequencePlan(DatasetPlan):
     flow: bool
     emissions: tuple = ()
     events: Optional[EventsCfg] = None
+    placed: tuple = ()
+    placement_report: Optional[dict] = None
 
     def time_s(self, index: int) -> float:
         """``t_k = k / fps`` (seconds)."""
@@ -147,7 +155,10 @@ class SequencePlan(DatasetPlan):
             raw.setdefault("camera", {}).update(R=R.tolist(), t=(-R @ centre).tolist(),
                                  motion={"linear_velocity_mps": v.tolist(), "angular_velocity_dps": np.degrees(w).tolist()})
         overrides = raw.setdefault("scene", {}).setdefault("objects", {})
+        placed = {p.name for p in self.placed}
         for m in self.objects:
+            if m.name in placed:  # not the scene file's: frame() adds it
+                continue
             entry = overrides.setdefault(m.name, {})
             entry["position"] = m.trajectory.position(t).tolist()
             entry["rotation_deg"] = euler_xyz_deg(m.trajectory.rotation(t)).tolist()
@@ -163,18 +174,40 @@ class SequencePlan(DatasetPlan):
     def frame(self, index: int) -> tuple[dict, LoadedConfig]:
         loaded = validate_frame(self.path, self.frame_raw(index))
         loaded.sequence = self
+        if self.placed:  # the placed objects after the scene file's, at their pose at t_k
+            loaded = loaded.with_scene(loaded.scene.model_copy(update={"objects": [*loaded.scene.objects, *self.placed_objects(index)]}))
         return {}, loaded
+
+    def placed_objects(self, index: int) -> list:
+        """The ``[placement]``'s objects (``Object``) at frame ``index``'s instant ``t_k``."""
+        from ..scene.description import Object
+
+        t, out = self.time_s(index), []
+        for p in self.placed:
+            table = dict(p.table)
+            if p.trajectory is not None:
+                table.update(position=p.trajectory.position(t).tolist(), rotation_deg=euler_xyz_deg(p.trajectory.rotation(t)).tolist())
+            out.append(Object.model_validate(table))
+        return out
 
     # ------------------------------------------------------------ the dataset worker's hooks
     def metadata(self, index: int, values: dict) -> dict:
         t, half = self.time_s(index), self.window_s / 2.0
-        return {"sequence": {"name": self.name, "frame": index, "frames": self.count, "fps": self.sequence.fps,
-                             "time_s": t, "exposure_window_s": [t - half, t + half]}}
+        out = {"sequence": {"name": self.name, "frame": index, "frames": self.count, "fps": self.sequence.fps,
+                            "time_s": t, "exposure_window_s": [t - half, t + half]}}
+        if self.placement_report is not None:
+            out["placement"] = self.placement_report
+        return out
 
     def render(self, pipeline, loaded: LoadedConfig, index: int, camera_index: int, extra: dict):
         """Frame ``index``: objects on their trajectories in every slice, the camera's pose at ``t_k`` in the JSON, flow."""
         engine = pipeline.engine
         engine.set_object_poses(self.poses(index))
+        distractors = [p.name for p in self.placed if not p.label]
+        if distractors:  # loaded (and moving) after the labelled objects; background (id 0) in every label
+            labelled = [o for o in loaded.scene.objects if o.name not in distractors]
+            engine.set_instances({i: i for i in range(1, len(labelled) + 1)}, [o.name for o in labelled])
+            loaded = loaded.with_scene(loaded.scene.model_copy(update={"objects": labelled}))
         if self.emissions:
             engine.set_emission(*self.emission(self.time_s(index)))
         frame = pipeline.frame(loaded, index, extra_metadata=extra, camera_index=camera_index)
@@ -238,6 +271,16 @@ def _object_tracks(path, seq: SequenceCfg, loaded: LoadedConfig, t_end: float) -
                 track = Trajectory.of(times, [obj.to_world(s)[:3, 3] for s in times], [obj.rotation_at(s) for s in times], "linear")
                 out.append(MovingObject(iid, obj.name, track, tuple(obj.scale_vector()), had_velocity=True))
     return sorted(out, key=lambda m: m.iid), lines
+
+
+def _placed_tracks(path: Path, table, loaded: LoadedConfig, seq: SequenceCfg) -> tuple[list, dict, list]:
+    """A ``[placement]`` placed once (:func:`render.sequence.placed.place_once`): its objects, report and moving objects."""
+    from .placed import place_once
+
+    placed, report = place_once(path, table, loaded.scene, loaded.cfg.seed)
+    first = len(loaded.scene.objects) + 1
+    tracks = [MovingObject(iid, p.name, p.trajectory, p.scale) for iid, p in enumerate(placed, start=first) if p.trajectory is not None]
+    return placed, report, tracks
 
 
 def _emission_tracks(path, seq: SequenceCfg, loaded: LoadedConfig) -> tuple[list, list[str]]:
@@ -354,6 +397,7 @@ def plan_sequence(path: str | Path, raw: Optional[dict] = None, overrides: Optio
     _, seq = validate_with_table(path, raw, SequenceCfg, "sequence")
 
     base = copy.deepcopy(raw)
+    placement = base.pop("placement", None)  # placed once below; each frame's scene gains the placed objects
     camera_track = _camera_track(seq)
     if camera_track is not None and isinstance(base.get("camera"), dict):
         for key in POSE_KEYS:  # the keyframes pose the camera; a [camera] pose is for `render check` only
@@ -382,13 +426,18 @@ def plan_sequence(path: str | Path, raw: Optional[dict] = None, overrides: Optio
         lines += scene_problems(loaded.scene, loaded.cfg.scene.objects, path)
     if lines:
         raise ConfigError(lines)
+    placed, report = (), None
+    if placement is not None:  # after the other checks: the fall is simulated here
+        placed, report, tracks = _placed_tracks(path, placement, loaded, seq)
+        objects = sorted([*objects, *tracks], key=lambda m: m.iid)
 
     plan = SequencePlan(
         path=path.resolve(), raw=base, dataset=DatasetCfg(frames=count), seed=loaded.cfg.seed, count=count,
         name=loaded.cfg.name or path.stem, kernels=(), cameras=(), varying_objects=(), varying_lights=(),
         fingerprint=fingerprint(raw, Path(loaded.cfg.scene.file)), placement=None,
         sequence=seq, camera_track=camera_track, static_pose=(loaded.camera.R.tolist(), loaded.camera.t.tolist()),
-        objects=tuple(objects), window_s=window, flow=loaded.cfg.outputs.flow, emissions=tuple(emissions), events=events)
+        objects=tuple(objects), window_s=window, flow=loaded.cfg.outputs.flow, emissions=tuple(emissions), events=events,
+        placed=tuple(placed), placement_report=report)
     first = plan.frame(0)[1]
     moving = tuple(m.iid for m in objects)
     camera_moves = camera_track is not None and camera_track.moves

@@ -65,6 +65,8 @@ def first_hits(engine, uv: np.ndarray, time_s: float = 0.0) -> Hits:
     """
     import drjit as dr
 
+    from .core import registry_id
+
     mi, sensor = engine.mi, engine.sensor
     uv = np.asarray(uv, np.float64).reshape(-1, 2)
     if engine.moving:
@@ -74,7 +76,7 @@ def first_hits(engine, uv: np.ndarray, time_s: float = 0.0) -> Hits:
     origin, direction = sensor.rays(u, v, None, float(time_s))
     si = engine.scene.ray_intersect(mi.Ray3f(origin, direction))
     valid = si.is_valid()
-    rid = dr.select(valid, dr.reinterpret_array(mi.UInt32, si.shape), 0)
+    rid = dr.select(valid, registry_id(mi, si), 0)  # an asset's instance, not the mesh of its shapegroup
     pos = dr.select(valid, mi.Vector3f(si.p), mi.Vector3f(float("nan")))
     dr.eval(origin, direction, rid, pos)
 

@@ -1,8 +1,10 @@
-"""The picture of a sequence frame's flow: the image, its forward flow on the colour wheel, the occlusion, the wheel.
+"""Pictures of a rendered sequence: a frame's flow (the image, its forward flow on the colour wheel, the occlusion, the
+wheel), and a strip of frames.
 
 ``flow_figure(folder, k, path)`` reads frame ``k`` of a rendered sequence
 folder (``frames/<stem>.png`` and ``.exr``) and writes a PNG of four panels
-side by side (matplotlib, Agg).
+side by side (matplotlib, Agg); ``frame_strip(folder, frames, path)`` puts
+the PNGs of some frames side by side, each titled with its instant.
 """
 
 from __future__ import annotations
@@ -44,6 +46,30 @@ def flow_figure(folder: str | Path, index: int, path: str | Path) -> None:
     for ax, (picture, title) in zip(axes, panels):
         ax.imshow(picture, cmap="gray" if picture.ndim == 2 else None, vmin=0, vmax=1 if picture.ndim == 2 else None)
         ax.set_title(title, fontsize=9)
+        ax.set_xticks([])
+        ax.set_yticks([])
+    fig.tight_layout()
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=100, format="png")
+    plt.close(fig)
+
+
+def frame_strip(folder: str | Path, frames: list[int], path: str | Path) -> None:
+    """Write the PNGs of ``frames`` of a rendered sequence side by side to ``path`` (PNG), each titled ``t = <time_s> s``."""
+    import json
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from PIL import Image
+
+    folder = Path(folder)
+    fig, axes = plt.subplots(1, len(frames), figsize=(2.2 * len(frames), 2.0), squeeze=False)
+    for ax, index in zip(axes[0], frames):
+        time_s = json.loads((folder / "frames" / f"{stem(index)}.json").read_text())["sequence"]["time_s"]
+        ax.imshow(np.asarray(Image.open(folder / "frames" / f"{stem(index)}.png").convert("RGB")))
+        ax.set_title(f"frame {index}, t = {time_s:.3f} s", fontsize=8)
         ax.set_xticks([])
         ax.set_yticks([])
     fig.tight_layout()

@@ -94,10 +94,10 @@ def load_config(source: Union[str, Path, dict], overrides: Optional[dict] = None
         lines = _command_tables(loaded) if any(getattr(loaded.cfg, k) is not None for k in COMMAND_TABLES) else []
         if loaded.scene is not None:  # a corrupt mesh or texture: refused now, not at render time
             lines += scene_problems(loaded.scene, loaded.cfg.scene.objects, path)
-        if not lines and loaded.cfg.placement is not None:  # checked against the scene; placed per frame (render.dataset.placed)
+        if not lines and loaded.placement_table is not None:  # the config's or its scene file's, checked against the scene (render.dataset.placed)
             from .dataset.placed import pool_of
 
-            loaded.placement = pool_of(loaded, loaded.cfg.placement)
+            loaded.placement = pool_of(loaded)
     except RecursionError:  # arrays or inline tables nested deeper than the checks can follow
         raise ConfigError(f"{path}: nested too deeply")
     if lines:
@@ -144,17 +144,26 @@ def render_rig(config: Union[LoadedConfig, str, Path, dict], progress: Optional[
     Camera ``i`` takes the seeds ``SeedSequence([seed, frame, i])`` (the first
     camera the frame's own); each sees the scene as the config poses it. With
     ``outputs.disparity`` (a rectified pinhole pair) each frame's ground truth
-    gains ``disparity`` = ``fx B / Z`` (pixels, 0 on the background).
+    gains ``disparity`` = ``fx B / Z`` (pixels, 0 on the background). With
+    a ``[placement]`` every camera sees frame ``frame_index``'s arrangement,
+    placed once (as a dataset's frame shows it, :mod:`render.dataset.placed`).
     """
     loaded = config if isinstance(config, LoadedConfig) else load_config(config)
     if loaded.rig is None:
         raise ConfigError(f"{loaded.path}: rig: render_rig needs a [rig] config (use render_frame for one camera)")
+    pool, extra = loaded.placement, None
+    shown = loaded if pool is None else loaded.with_scene(pool.load_scene(loaded.scene))
+    pipelines = [FramePipeline(cam.loaded) for cam in shown.rig]
+    if pool is not None:
+        from .dataset.placed import arrange
+
+        arranged = arrange(pool, loaded, loaded.cfg.seed, frame_index, [p.engine for p in pipelines])
+        loaded, extra = arranged.loaded, {"placement": arranged.report}
     frames = {}
-    for i, cam in enumerate(loaded.rig):
+    for i, (cam, pipeline) in enumerate(zip(loaded.rig, pipelines)):
         t0 = time.perf_counter()
-        pipeline = FramePipeline(cam.loaded)
-        frame = pipeline.frame(cam.loaded, frame_index, progress, camera_index=i)
-        frame.timings_s = {"load": pipeline.load_s, **frame.timings_s, "total": time.perf_counter() - t0}
+        frame = pipeline.frame(cam.loaded, frame_index, progress, extra_metadata=extra, camera_index=i)
+        frame.timings_s = {"load": pipeline.load_s, **frame.timings_s, "total": pipeline.load_s + time.perf_counter() - t0}
         frames[cam.name] = frame
     if loaded.cfg.outputs.disparity:
         baseline = rectified_baseline(*loaded.rig)

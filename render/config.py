@@ -18,6 +18,7 @@ a whole file); here they are only required to be tables.
 from __future__ import annotations
 
 import copy
+import dataclasses
 import re
 from pathlib import Path
 from typing import Annotated, Any, Optional
@@ -140,10 +141,20 @@ class LoadedConfig:
         out.camera = camera
         return out
 
+    @property
+    def placement_table(self) -> Optional[tuple[Path, dict]]:
+        """The ``[placement]`` this config places and the file it is written in (:func:`placement_of`)."""
+        return placement_of(self.path, self.cfg, self.scene)
+
     def with_scene(self, scene: Scene) -> "LoadedConfig":
-        """A copy whose scene description is ``scene`` (a frame's placed objects added to the scene file's)."""
+        """A copy whose scene description is ``scene`` (a frame's placed objects added to the scene file's).
+
+        A rig's cameras see one scene: each camera's config gets ``scene`` too.
+        """
         out = copy.copy(self)
         out.scene = scene
+        if self.rig is not None:
+            out.rig = [dataclasses.replace(c, loaded=c.loaded.with_scene(scene)) for c in self.rig]
         return out
 
     def with_exposure(self, exposure_s: float) -> "LoadedConfig":
@@ -171,6 +182,26 @@ def prescription_path(config_path: Path, value: str) -> Path:
         return local
     shipped = SHIPPED_LENSES / (given.relative_to("lenses") if given.parts[:1] == ("lenses",) else given)
     return shipped if shipped.exists() else local
+
+
+def placement_of(path: Path, cfg: Config, scene: Optional[Scene]) -> Optional[tuple[Path, dict]]:
+    """The ``[placement]`` a frame places and the file it is written in: the config's own, else its scene file's.
+
+    A config's ``[placement]`` replaces its scene file's whole (no key is
+    merged: a placement's keys are one arrangement), as ``[scene.objects]``
+    changes what the scene file says. Relative ``assets`` resolve against
+    the folder of the file returned, and its error lines name it.
+
+    Returns
+    -------
+    (file, table) or None
+        ``None``: the frame places nothing.
+    """
+    if cfg.placement is not None:
+        return path, cfg.placement
+    if scene is not None and scene.placement is not None:
+        return Path(scene.path), scene.placement
+    return None
 
 
 def validate_frame(path: Path, raw: dict, values: Optional[dict] = None, in_rig: bool = False) -> LoadedConfig:
@@ -273,8 +304,11 @@ def validate_frame(path: Path, raw: dict, values: Optional[dict] = None, in_rig:
         lines.append(f"{path}: outputs.disparity: needs a [rig] of two rectified pinhole cameras")
     if cfg.events is not None and cfg.sequence is None:
         lines.append(f"{path}: events: an event camera needs a [sequence] (its events are in time)")
-    if cfg.placement is not None and cfg.sequence is not None:
-        lines.append(f"{path}: placement: is redone per frame by 'render dataset' (and frame 0 by 'render image'), not yet in a [sequence]")
+    placed = placement_of(path, cfg, scene)
+    if placed is not None and cfg.sequence is not None:  # the one refusal of a placement in a sequence, wherever it is written
+        used_by = "" if placed[0] == path else f" (the scene of {path})"
+        lines.append(f"{placed[0]}: placement: is redone per frame by 'render dataset' (and frame 0 by 'render image'), "
+                     f"not yet in a [sequence]{used_by}")
     if cfg.outputs.flow and cfg.sequence is None:
         lines.append(f"{path}: outputs.flow: optical flow is to the neighbouring frames of a [sequence]")
     if cfg.outputs.object_masks and scene_path.suffix.lower() == ".xml":

@@ -129,12 +129,13 @@ def _park_point(plan) -> tuple:
 
 
 def load_pool(path: Path, table, scene) -> Pool:
-    """Check a config's ``[placement]`` against the scene it places into; the pool of slots it needs.
+    """Check a ``[placement]`` against the scene it places into; the pool of slots it needs.
 
     Parameters
     ----------
     path : pathlib.Path
-        The config file (relative asset names resolve against its folder; error lines name it).
+        The file the table is written in, the config or its scene file
+        (relative asset names resolve against its folder; error lines name it).
     table : dict
         The parsed ``[placement]`` table.
     scene : render.scene.description.Scene or None
@@ -166,13 +167,15 @@ def load_pool(path: Path, table, scene) -> Pool:
     return Pool(plan, tuple(slots), _park_point(plan))
 
 
-def pool_of(loaded, table) -> Pool | None:
-    """:func:`load_pool` of a validated config (``None`` when ``table`` is ``None``: no placement)."""
-    if table is None:
-        return None
-    if loaded.rig is not None:
-        raise ConfigError(f"{loaded.path}: placement: needs one [camera], not a [rig]")
-    return load_pool(loaded.path, table, loaded.scene)
+def pool_of(loaded) -> Pool | None:
+    """:func:`load_pool` of the placement a validated config places: its own, else its scene file's (``None``: none).
+
+    A rig's cameras share the scene (the first camera's is the rig's), so
+    one pool serves them all: :func:`arrange` shows a frame on every
+    camera's engine.
+    """
+    source = loaded.placement_table
+    return None if source is None else load_pool(*source, loaded.scene)
 
 
 @dataclass

@@ -93,7 +93,7 @@ class DatasetPlan:
         sha256 of the config and the scene file: a folder made from another
         config is refused.
     placement : render.dataset.placed.Pool or None
-        The ``[placement]`` checked against frame 0's scene, and the pool
+        The ``[placement]`` (the config's, else its scene file's) checked against frame 0's scene, and the pool
         of asset instances a worker loads with the scene to show it
         (:mod:`render.dataset.placed`); ``None`` without one.
     """
@@ -265,10 +265,11 @@ def plan_dataset(path: str | Path) -> DatasetPlan:
             raise ConfigError(f"{path}: dataset: frame {index}: {e}")
     if bad_frames:
         raise ConfigError(report_frames(path, count, bad_frames))
-    pool = pool_of(first, cfg.placement)  # against frame 0's scene: the support's pose must not vary
+    pool = pool_of(first)  # the config's placement or its scene file's, against frame 0's scene: the support's pose must not vary
     support = pool.plan.support_name if pool else None
     if support is not None and first_scene.instance_id(support) in varying:
-        raise ConfigError(f"{path}: placement.support: {support!r} changes between frames (dataset.vary): the objects are placed on it as frame 0 has it")
+        raise ConfigError(f"{pool.plan.where('support')}: {support!r} changes between frames (dataset.vary): "
+                          "the objects are placed on it as frame 0 has it")
     view = views.view_of(ds)
     if view is not None:
         view_key = f"{path}: dataset.vary.\"{views.VIEW_KEY}\""

@@ -48,7 +48,7 @@ from __future__ import annotations
 
 import calendar
 import math
-from typing import Annotated, Literal, Optional
+from typing import Annotated, Any, Literal, Optional
 
 import numpy as np
 from pydantic import Field, model_validator
@@ -535,11 +535,18 @@ class Light(Strict):
 
 
 class Scene(Strict):
-    """A whole scene file. ``path`` is filled by the loader (for relative files)."""
+    """A whole scene file. ``path`` is filled by the loader (for relative files).
+
+    ``placement`` is the file's ``[placement]`` table as written: plain
+    data, checked against the scene (its ``support`` names one of the
+    objects) by the command that places it (:mod:`render.dataset.placed`),
+    its relative ``assets`` relative to the scene file's folder.
+    """
 
     materials: dict[str, Material] = {}
     objects: list[Object] = []
     lights: list[Light] = []
+    placement: Optional[dict[str, Any]] = None
     path: Optional[str] = None
 
     @model_validator(mode="before")

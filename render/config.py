@@ -67,7 +67,8 @@ class Config(Strict):
     sequence: Optional[dict[str, Any]] = None
     #: an event camera on a sequence (render.events; validated by ``render sequence``)
     events: Optional[dict[str, Any]] = None
-    #: assets dropped or scattered per frame (render.placement; checked against the scene by render.dataset.placed)
+    #: assets dropped or scattered per frame (render.placement; checked against the scene by render.dataset.placed);
+    #: replaces the scene file's [placement], if it has one (placement_of)
     placement: Optional[dict[str, Any]] = None
 
     @field_validator("name")
@@ -105,7 +106,8 @@ class LoadedConfig:
         A ``[sequence]`` config's frames (this config is then one of them:
         frame 0 from :func:`render.api.load_config`).
     placement : render.dataset.placed.Pool or None
-        A ``[placement]`` table checked against the scene
+        The ``[placement]`` (the config's, else its scene file's:
+        :attr:`placement_table`) checked against the scene
         (:func:`render.api.load_config`), for ``render image`` (frame 0).
     """
 

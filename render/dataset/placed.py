@@ -1,5 +1,10 @@
 """A ``[placement]`` redone per frame on a scene loaded once: a pool of asset instances, moved and parked.
 
+The placement is the config's ``[placement]``, else its scene file's
+(:func:`render.config.placement_of`). A ``[rig]`` loads the pool on every
+camera's engine; :func:`arrange` places a frame once and shows it on all
+of them, so every camera sees, and labels, the same objects.
+
 The scene a worker loads holds, after the scene file's own objects, a pool
 of *slots*: ``shape = "asset"`` objects, as many of each asset file of each
 group as one frame can place (1 without ``repeat``, the group's ``count``

@@ -167,7 +167,10 @@ def load_scene(path: str | Path, overrides: dict | None = None, overrides_file: 
 
     Relative file names inside (meshes, textures, environment maps) are
     resolved against the scene file's folder and must exist; file names in
-    overrides are relative to the folder of ``overrides_file``.
+    overrides are relative to the folder of ``overrides_file``. A
+    ``[placement]`` table is kept as written (:attr:`Scene.placement`): its
+    relative ``assets`` resolve against the scene file's folder when it is
+    checked against the loaded scene (:mod:`render.dataset.placed`).
 
     Parameters
     ----------

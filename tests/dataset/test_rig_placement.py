@@ -177,8 +177,8 @@ def test_both_cameras_see_one_arrangement_per_frame(dataset):
     assert not np.array_equal(a, b)
 
 
-def test_no_kernel_after_the_first_frame(dataset, tmp_path):
-    cfg, _ = dataset
+def test_no_kernel_after_the_first_frame_and_any_order_gives_the_same_bytes(dataset, tmp_path):
+    cfg, out = dataset
     plan = plan_dataset(cfg)
     dr.set_flag(dr.JitFlag.KernelHistory, True)
     try:
@@ -192,6 +192,11 @@ def test_no_kernel_after_the_first_frame(dataset, tmp_path):
             assert not fresh, (index, fresh)
     finally:
         dr.set_flag(dr.JitFlag.KernelHistory, False)
+    # frames 2 then 1 on a pool last posed for another frame: the bytes of the dataset's frames rendered in order
+    files = sorted(p.relative_to(tmp_path) for p in tmp_path.rglob("*.png")) + sorted(p.relative_to(tmp_path) for p in tmp_path.rglob("*.exr"))
+    assert len([f for f in files if f.parts[0] == "mask_visib"]) >= 2 * FRAMES * 2
+    differing = [str(f) for f in files if (tmp_path / f).read_bytes() != (out / f).read_bytes()]
+    assert not differing, differing
 
 
 def test_render_image_of_the_rig_is_the_datasets_frame_0(dataset, tmp_path):

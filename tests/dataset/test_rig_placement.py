@@ -11,7 +11,8 @@ pose of each placed object applied to its BOP model, cast through the
 pixel centres with that camera's ``cam_K``, must give the camera's
 ``mask_visib``; the world pose ``R_w2c^T [R_m2c | t_m2c - t_w2c]`` of an
 object must be one for both cameras. Dr.Jit's kernel history shows that a
-frame after the first compiles nothing.
+frame after the first compiles nothing, and frames rendered out of order
+on one pool give the bytes of the in-order run.
 """
 
 from __future__ import annotations

@@ -67,7 +67,8 @@ def place_once(path: Path, table, scene, seed: int) -> tuple[list[PlacedObject],
     Parameters
     ----------
     path : pathlib.Path
-        The config file (relative asset names resolve against its folder; error lines name it).
+        The file the table is written in, the config or its scene file
+        (relative asset names resolve against its folder; error lines name it).
     table : dict
         The parsed ``[placement]`` table.
     scene : render.scene.description.Scene or None

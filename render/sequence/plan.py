@@ -273,8 +273,12 @@ def _object_tracks(path, seq: SequenceCfg, loaded: LoadedConfig, t_end: float) -
     return sorted(out, key=lambda m: m.iid), lines
 
 
-def _placed_tracks(path: Path, table, loaded: LoadedConfig, seq: SequenceCfg) -> tuple[list, dict, list]:
-    """A ``[placement]`` placed once (:func:`render.sequence.placed.place_once`): its objects, report and moving objects."""
+def _placed_tracks(path: Path, table: dict, loaded: LoadedConfig) -> tuple[list, dict, list]:
+    """A ``[placement]`` placed once (:func:`render.sequence.placed.place_once`): its objects, report and moving objects.
+
+    ``path`` is the file the table is written in (the config or its scene
+    file): its relative assets resolve against its folder, error lines name it.
+    """
     from .placed import place_once
 
     placed, report = place_once(path, table, loaded.scene, loaded.cfg.seed)
@@ -397,7 +401,6 @@ def plan_sequence(path: str | Path, raw: Optional[dict] = None, overrides: Optio
     _, seq = validate_with_table(path, raw, SequenceCfg, "sequence")
 
     base = copy.deepcopy(raw)
-    placement = base.pop("placement", None)  # placed once below; each frame's scene gains the placed objects
     camera_track = _camera_track(seq)
     if camera_track is not None and isinstance(base.get("camera"), dict):
         for key in POSE_KEYS:  # the keyframes pose the camera; a [camera] pose is for `render check` only
@@ -427,8 +430,8 @@ def plan_sequence(path: str | Path, raw: Optional[dict] = None, overrides: Optio
     if lines:
         raise ConfigError(lines)
     placed, report = (), None
-    if placement is not None:  # after the other checks: the fall is simulated here
-        placed, report, tracks = _placed_tracks(path, placement, loaded, seq)
+    if loaded.placement_table is not None:  # the config's or its scene file's; after the other checks: the fall is simulated here
+        placed, report, tracks = _placed_tracks(*loaded.placement_table, loaded)
         objects = sorted([*objects, *tracks], key=lambda m: m.iid)
 
     plan = SequencePlan(

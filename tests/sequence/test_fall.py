@@ -36,15 +36,21 @@ TABLE = {"name": "table", "shape": "box", "size": [1.2, 0.05, 0.9], "position": 
 FILES = {"box": "box", "ball": "sphere", "clutter": "cylinder"}
 
 
-def _config(folder, method: str = "physics") -> object:
-    for group, shape in FILES.items():
-        shapes()[shape].export(folder / f"{group}.ply")
-    write(folder / "scene.toml", '[[objects]]\nname = "table"\nshape = "box"\nsize = [1.2, 0.05, 0.9]\nposition = [0.0, 0.725, 0.0]\n'
-          '[[lights]]\ntype = "constant"\nradiance = [1.0, 1.0, 1.0]\n')
+def _placement(method: str) -> str:
+    """The ``[placement]`` table: a box and a sphere (labelled) and a cylinder (a distractor), one each."""
     groups = "".join(f'[[placement.groups]]\nname = "{g}"\nassets = ["{g}.ply"]\ncount = [1, 1]\n' + ("label = false\n" if g == "clutter" else "")
                      for g in FILES)
     region = "{ min = [-0.15, 1.1, -0.06], max = [0.15, 1.3, 0.06] }" if method == "physics" else "{ min = [-0.3, 0.75, -0.2], max = [0.3, 0.9, 0.2] }"
     decomposition = "[placement.decomposition]\n" + "".join(f"{k} = {v}\n" for k, v in COARSE.items()) if method == "physics" else ""
+    return f'[placement]\nmethod = "{method}"\nsupport = "table"\nregion = {region}\n{decomposition}{groups}'
+
+
+def _config(folder, method: str = "physics", in_scene: bool = False) -> object:
+    """The sequence config in ``folder`` (its meshes and scene file too); ``in_scene``: its ``[placement]`` in the scene file."""
+    for group, shape in FILES.items():
+        shapes()[shape].export(folder / f"{group}.ply")
+    write(folder / "scene.toml", '[[objects]]\nname = "table"\nshape = "box"\nsize = [1.2, 0.05, 0.9]\nposition = [0.0, 0.725, 0.0]\n'
+          '[[lights]]\ntype = "constant"\nradiance = [1.0, 1.0, 1.0]\n' + (_placement(method) if in_scene else ""))
     return write(folder / f"{method}.toml", f'''seed = 0
 [scene]
 file = "scene.toml"
@@ -64,11 +70,7 @@ object_masks = true
 [sequence]
 fps = {FPS}
 frames = {FRAMES}
-[placement]
-method = "{method}"
-support = "table"
-region = {region}
-{decomposition}''' + groups)
+''' + ("" if in_scene else _placement(method)))
 
 
 @pytest.fixture(scope="module")
@@ -255,3 +257,13 @@ def test_scattered_objects_stand_still_through_the_sequence(tmp_path):
     for p in plan.placed:
         np.testing.assert_array_equal(first.object(p.name).to_world(), last.object(p.name).to_world())
         assert first.object(p.name).position[1] > 0.75  # on the table top
+
+
+def test_a_scene_files_placement_is_placed_as_the_configs_own(tmp_path):
+    own, in_scene = tmp_path / "own", tmp_path / "in_scene"
+    own.mkdir(), in_scene.mkdir()
+    want, got = plan_sequence(_config(own, "scatter")), plan_sequence(_config(in_scene, "scatter", in_scene=True))
+    assert [p.name for p in got.placed] == [p.name for p in want.placed]
+    for a, b in zip(got.placed, want.placed):  # the same draw from the same seed: the same poses, the files of its own folder
+        assert (a.table["position"], a.table["rotation_deg"]) == (b.table["position"], b.table["rotation_deg"])
+        assert a.table["file"] == str(in_scene / f"{a.name.split('/')[0]}.ply")

@@ -21,6 +21,7 @@ from scipy.spatial.transform import Rotation, Slerp
 
 from render.placement.place import load_placement, place
 from render.scene.description import Scene
+from render.sequence.placed import PlacedObject
 from render.sequence.plan import plan_sequence
 from render.sequence.run import render_sequence_frame
 from render.validation import read_toml
@@ -253,6 +254,7 @@ def test_motion_blur_spans_the_true_path_fallen_during_the_exposure(fall):
 def test_scattered_objects_stand_still_through_the_sequence(tmp_path):
     plan = plan_sequence(_config(tmp_path, "scatter"))
     assert [p.name for p in plan.placed] == ["box/0", "ball/0", "clutter/0"] and not plan.objects  # nothing moves
+    assert all(isinstance(p, PlacedObject) and p.trajectory is None for p in plan.placed)
     first, last = plan.frame(0)[1].scene, plan.frame(FRAMES - 1)[1].scene
     for p in plan.placed:
         np.testing.assert_array_equal(first.object(p.name).to_world(), last.object(p.name).to_world())

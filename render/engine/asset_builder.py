@@ -142,6 +142,12 @@ def uv_set(mat: PrincipledMaterial | None) -> int:
     return 1 if sets == {1} else 0
 
 
+def _asset_frame(part: MeshPart) -> tuple:
+    """A part's positions and normals in the asset frame (float64): what a world-space part is re-posed from."""
+    normals = None if part.normals is None else np.asarray(part.normals, np.float64)
+    return np.asarray(part.positions, np.float64), normals
+
+
 def _mesh(name: str, part: MeshPart, bsdf, emitter, matrix: np.ndarray | None, base_color, uv: int = 0) -> mi.Mesh:
     """An ``mi.Mesh`` of ``part`` (``matrix``: world-space vertices, for a part that cannot be instanced; ``uv``: its UV set)."""
     positions, normals = part.positions, part.normals
@@ -173,7 +179,7 @@ def _mesh(name: str, part: MeshPart, bsdf, emitter, matrix: np.ndarray | None, b
 
 
 def add_asset(d: dict, instance_id: int, asset: Asset, to_world: np.ndarray, override_bsdf: dict | None = None,
-              shared: dict | None = None, shared_key=None, own: dict | None = None) -> list:
+              shared: dict | None = None, shared_key=None, own: dict | None = None, frames: dict | None = None) -> list:
     """Put an asset into the scene dict ``d``: its ``shapegroup`` and the ``instance`` ``obj<N>`` placing it.
 
     Parameters
@@ -200,6 +206,11 @@ def add_asset(d: dict, instance_id: int, asset: Asset, to_world: np.ndarray, ove
         parts become world-space meshes of its own (:func:`mesh_key`; no
         shapegroup, ``shared`` is not used) and each material of the file
         becomes :func:`own_bsdf`.
+    frames : dict, optional
+        Filled with shape id -> ``(positions (n, 3), normals (n, 3) or None)``
+        in the asset frame (m, float64) of each world-space part: a frame
+        re-poses it from these, not from its load-time float32 vertices (a
+        parked slot's, scaled by 1e-6 far from the origin, keep too few bits).
 
     Returns
     -------
@@ -234,6 +245,8 @@ def add_asset(d: dict, instance_id: int, asset: Asset, to_world: np.ndarray, ove
         base = (mat.base_color if not isinstance(mat.base_color, (int, float)) else (mat.base_color,) * 3) if colors else None
         if own is not None and emitter is None:
             d[mesh_key(instance_id, k)] = _mesh(mesh_key(instance_id, k), part, bsdf, None, to_world, base, uv_set(own_material(mat, own)))
+            if frames is not None:
+                frames[mesh_key(instance_id, k)] = _asset_frame(part)
         elif emitter is None:
             if group_obj is not None:  # the shared group holds it already
                 continue
@@ -241,6 +254,8 @@ def add_asset(d: dict, instance_id: int, asset: Asset, to_world: np.ndarray, ove
         else:
             ekey = emitter_key(instance_id, emitting)
             d[ekey] = _mesh(ekey, part, bsdf, emitter, to_world, base, uv_set(mat))
+            if frames is not None:
+                frames[ekey] = _asset_frame(part)
             emitting += 1
     if group_obj is None and len(group) > 1:
         d[f"{key}_group"] = group_obj = mi.load_dict(group)

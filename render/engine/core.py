@@ -116,7 +116,9 @@ class Engine:
                 from .scene_builder import build_dict
 
                 self._own_bsdfs = {}  # instance id -> its own BSDFs (own_materials), set by set_asset_materials
-                d = build_dict(loaded.scene, own_materials, self._own_bsdfs)
+                # an asset's world-space parts, in the asset frame: set_objects poses them by the object's own matrix
+                self._mesh_at_load = {}
+                d = build_dict(loaded.scene, own_materials, self._own_bsdfs, self._mesh_at_load)
                 d["sensor"] = sensor
                 d["integrator"] = integrator
                 self.scene = mi.load_dict(d, optimize=False)
@@ -131,7 +133,7 @@ class Engine:
                 from .xml_scene import load_xml
 
                 self.scene, self.object_names = load_xml(mi, loaded, sensor, integrator)
-                self._groups, self._own_bsdfs = {}, {}
+                self._groups, self._own_bsdfs, self._mesh_at_load = {}, {}, {}
         except (SceneError, EngineError):
             raise
         except Exception as e:  # Mitsuba's own loader: broken meshes, textures, XML
@@ -144,7 +146,7 @@ class Engine:
         self._shape_of = None  # the frame's instance id -> the load-time one (None: the same)
         self._loaded_scene = loaded.scene  # object poses at load time, for set_objects
         self._object_params = None  # mi.traverse(scene), made by the first set_objects
-        self._mesh_at_load = {}  # shape id -> (vertices, normals) of a mesh at its load-time pose
+        # shape id -> (vertices, normals) of a mesh at its load-time pose (an asset's world-space part: in the asset frame)
         self._ghost_pass = None
         self._pixels = {}  # (kind, file, encoding) -> the TensorXf a load makes of an image (set_objects, set_lights)
         self._own_params = {}  # instance id -> per own BSDF, (field -> its key in the scene's mi.traverse, the BSDF's mi.traverse)
@@ -263,7 +265,7 @@ class Engine:
             elif obj.shape != "asset":
                 self._pose_mesh(params, key, relative)
             for ekey in self._world_parts(iid):  # an asset's emissive parts, an own-material asset's parts: world-space meshes
-                self._pose_mesh(params, ekey, relative)
+                self._pose_mesh(params, ekey, matrix)  # from the asset frame (build_dict), not a parked speck's float32 vertices
             if obj.shape == "asset":
                 continue
             if obj.emitter is not None:
@@ -468,7 +470,11 @@ class Engine:
         return [s.id() for s in self.scene.shapes() if world_part_instance(s.id()) == iid]
 
     def _pose_mesh(self, params, key, relative):
-        """Set a mesh's vertices (and normals) to ``relative`` (4x4) applied to its load-time pose."""
+        """Set a mesh's vertices (and normals) to ``relative`` (4x4) applied to those ``_mesh_at_load`` holds.
+
+        A mesh's load-time world-space vertices (``relative``: new pose times the load pose's inverse), or an
+        asset's world-space part in its asset frame (``relative``: the object's pose).
+        """
         import drjit as dr
 
         mi = self.mi

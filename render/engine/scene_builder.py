@@ -194,7 +194,7 @@ def _shape(obj):
     return {"type": kind}
 
 
-def build_dict(scene: Scene, own: dict | None = None, bsdfs: dict | None = None) -> dict:
+def build_dict(scene: Scene, own: dict | None = None, bsdfs: dict | None = None, frames: dict | None = None) -> dict:
     """Mitsuba dict (without sensor and integrator) for our scene description.
 
     Parameters
@@ -205,13 +205,16 @@ def build_dict(scene: Scene, own: dict | None = None, bsdfs: dict | None = None)
         frame: field -> load-time value (:func:`render.engine.asset_builder.add_asset`; ``base_color.file``: an image file).
     bsdfs : dict, optional
         Filled with instance id -> the BSDF objects of each object of ``own``.
+    frames : dict, optional
+        Filled with the asset-frame arrays of every asset's world-space part
+        (:func:`render.engine.asset_builder.add_asset`).
     """
     d = {"type": "scene"}
     shared = {}  # an asset file's shapegroup, instanced by every object of it (same node and material)
     own = own or {}
     for i, obj in enumerate(scene.objects, start=1):
         if obj.shape == "asset":
-            made = _asset(d, i, obj, scene, shared, own.get(i))
+            made = _asset(d, i, obj, scene, shared, own.get(i), frames)
             if i in own and bsdfs is not None:
                 bsdfs[i] = made
             continue
@@ -231,7 +234,7 @@ def build_dict(scene: Scene, own: dict | None = None, bsdfs: dict | None = None)
     return d
 
 
-def _asset(d: dict, instance_id: int, obj, scene, shared: dict, own: dict | None) -> list:
+def _asset(d: dict, instance_id: int, obj, scene, shared: dict, own: dict | None, frames: dict | None = None) -> list:
     """An asset object: its shapegroup (one per file, node and material, or its own) and instance; its BSDFs (:mod:`render.engine.asset_builder`)."""
     from ..scene.asset_nodes import object_asset
     from ..scene.description import ImageTexture
@@ -242,7 +245,7 @@ def _asset(d: dict, instance_id: int, obj, scene, shared: dict, own: dict | None
     key = (str(obj.file), obj.units, obj.node, material.model_dump_json() if obj.replaces_materials else None)
     if own is not None and "base_color.file" in own:  # the image a frame swaps, loaded as a scene's image texture
         own = {**own, "base_color.file": texture_dict(ImageTexture(type="image", file=own["base_color.file"]), (1.0, 1.0))}
-    return add_asset(d, instance_id, object_asset(obj.file, obj.units, obj.node), object_to_world(obj), override, shared, key, own)
+    return add_asset(d, instance_id, object_asset(obj.file, obj.units, obj.node), object_to_world(obj), override, shared, key, own, frames)
 
 
 def spot_to_world(light) -> mi.ScalarTransform4f:

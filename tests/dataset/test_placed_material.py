@@ -51,6 +51,7 @@ name = "floor"
 shape = "rectangle"
 size = [2.0, 2.0]
 rotation_deg = [-90.0, 0.0, 0.0]
+position = [0.0, 0.75, 0.0]  # a table's height: parked slots (1e-6 scale, 1 mm under it) lie far from the origin
 material = { type = "diffuse", color = [0.5, 0.5, 0.5] }
 [[lights]]
 name = "sky"
@@ -88,8 +89,8 @@ def _config(folder: Path, vary: str | None = None) -> Path:
         width = {W}
         height = {H}
         fx = 70.0
-        position = [0.0, 0.5, 0.34]
-        look_at = [0.0, 0.0, 0.0]
+        position = [0.0, 1.25, 0.34]
+        look_at = [0.0, 0.75, 0.0]
         up = [0.0, 1.0, 0.0]
         [render]
         spp = 8
@@ -97,7 +98,7 @@ def _config(folder: Path, vary: str | None = None) -> Path:
         [placement]
         method = "scatter"
         support = "floor"
-        region = {{ min = [-0.17, -0.01, -0.11], max = [0.17, 0.01, 0.11] }}
+        region = {{ min = [-0.17, 0.74, -0.11], max = [0.17, 0.76, 0.11] }}
         [[placement.groups]]
         name = "targets"
         assets = {json.dumps(TARGETS)}
@@ -136,7 +137,7 @@ def _file_material(file: str) -> dict:
 def _fresh(plan, index: int, sampled: dict, own: bool = True):
     """A fresh load of frame ``index``'s scene: its placed objects plain scene objects with the drawn materials (``own = False``: the files').
 
-    Returns the radiance (H, W, 3) and the instance ids (H, W) of the placed objects (0 elsewhere), by that load's own ray casts.
+    Returns the radiance (H, W, 3) and that load's own ground truth (its ray casts: ``id``, ``Z``, ...).
     """
     _, loaded = plan.frame(index)
     objects = []
@@ -154,8 +155,9 @@ def _fresh(plan, index: int, sampled: dict, own: bool = True):
     loaded = loaded.with_scene(loaded.scene.model_copy(update={"objects": [*loaded.scene.objects, *objects]}))
     fresh = engine(loaded)
     counts = fresh.pass_counts(loaded.cfg.render.spp)
-    ids = fresh.ground_truth()["id"]
-    return fresh.radiance(counts, FrameSeeds(plan.seed, index).mitsuba(len(counts))), np.where(ids > fixed, ids, 0)
+    gt = fresh.ground_truth()
+    gt["placed"] = np.where(gt["id"] > fixed, gt["id"], 0)  # the placed objects' ids, 0 elsewhere
+    return fresh.radiance(counts, FrameSeeds(plan.seed, index).mitsuba(len(counts))), gt
 
 
 def _z(image: np.ndarray, ref: np.ndarray, ids: np.ndarray) -> np.ndarray:
@@ -204,7 +206,16 @@ def test_drawn_materials_are_rendered_with_no_kernel_after_the_first_frame(folde
     assert len({f for d in drawn for f in d[IMAGE].values()}) == 2  # both images are swapped in
     for index in (1, 2):
         image = _radiance(out, index)
-        ref, ids = _fresh(plan, index, drawn[index])
+        ref, gt = _fresh(plan, index, drawn[index])
+        # the same geometry: ids (the room's and the placed objects' in the frame's order) and depths of the first hits.
+        # A differing id needs a pixel centre within float32 rounding of an edge; the pool's slots are re-posed from the
+        # asset frame (a slot parked 1e-6 small at y = 0.75 m keeps too few bits to be re-posed from its own vertices)
+        exr = read_exr(out / "frames" / f"{index:06d}.exr")
+        same = exr["mask.ID"] == gt["id"]
+        assert same.mean() > 0.998, (index, same.mean())
+        both = same & np.isfinite(gt["Z"]) & (gt["id"] > 0)
+        np.testing.assert_allclose(exr["Z"][both], gt["Z"][both], rtol=1e-5)
+        ids = gt["placed"]
         z = _z(image, ref, ids)
         # 4 objects or so x 3 channels x 2 frames: a false alarm at 5 standard errors has odds of about 1e-5
         assert len(z) >= 2 and z.max() < 5.0, (index, z)

@@ -26,6 +26,7 @@ import pytest
 from PIL import Image
 
 from render.dataset import worker
+from render.dataset.placed import arrange
 from render.dataset.placed_materials import FIELDS
 from render.dataset.plan import plan_dataset
 from render.dataset.worker import frame_job
@@ -246,6 +247,60 @@ def test_draws_follow_the_seed_on_two_workers(folder):
             assert value == draw(spec, FrameSeeds(plan.seed, i).vary_rng(f"{key}[{name}]"))
     other = plan_dataset(write(folder / "workers" / "seed8.toml", config.read_text().replace("seed = 7", "seed = 8", 1)))
     assert draw(spec, FrameSeeds(other.seed, 0).vary_rng(f"{key}[targets/0]")) != _sampled(one, 0)[ROUGH]["targets/0"]
+
+
+TWO_MATERIALS_OBJ = """mtllib two.mtl
+v -0.05 0 -0.05
+v 0.05 0 -0.05
+v 0.05 0 0.05
+v -0.05 0 0.05
+v 0.05 0.05 -0.05
+v 0.05 0.05 0.05
+usemtl red
+f 1 3 2
+f 1 4 3
+usemtl green
+f 2 3 6
+f 2 6 5
+"""
+TWO_MATERIALS_MTL = """newmtl red
+Kd 0.8 0.1 0.1
+Pr 0.2
+Pm 0.0
+newmtl green
+Kd 0.1 0.8 0.1
+Pr 0.7
+Pm 0.0
+"""
+
+
+def test_every_material_of_a_file_takes_the_draw_and_keeps_the_rest(folder):
+    """A file of two materials (an OBJ's two ``usemtl``): both BSDFs take the drawn colour, each keeps its own roughness."""
+    from render.scene.asset_nodes import object_asset
+
+    work = folder / "two"
+    work.mkdir()
+    (work / "two.obj").write_text(TWO_MATERIALS_OBJ)
+    (work / "two.mtl").write_text(TWO_MATERIALS_MTL)
+    config = _config(work, f'"{BASE}" = {{ hsv = {{ hue_deg = [0.0, 360.0], saturation = [0.5, 1.0], value = [0.3, 0.9] }} }}')
+    config.write_text(config.read_text().replace(json.dumps(TARGETS), json.dumps([str(work / "two.obj")])))
+    plan = plan_dataset(config)
+    worker._state = None
+    frame_job(plan, 0, work / "out")
+    drawn = _sampled(work / "out", 0)[BASE]
+    eng = worker._state.pipelines[0].engine
+    params = eng.mi.traverse(eng.scene)
+    _, loaded = plan.frame(0)
+    shown = {name: iid for iid, name in arrange(plan.placement, loaded, plan.seed, 0, []).shown.items()}  # the slots frame 0 shows
+    file_roughness = [m.roughness for m in object_asset(work / "two.obj", "m", None).materials]
+    assert sorted(file_roughness) == [0.2, 0.7]  # the MTL's Pr, as the reader has them
+    for name, rgb in drawn.items():
+        iid = shown[name]
+        colours = [np.asarray(params[f"obj{iid}_mesh{k}.bsdf.base_color.value"], float).ravel() for k in (0, 1)]
+        roughness = sorted(float(np.asarray(params[f"obj{iid}_mesh{k}.bsdf.roughness.value"]).ravel()[0]) for k in (0, 1))
+        for c in colours:  # float32 parameters
+            np.testing.assert_allclose(c, rgb, rtol=1e-6)
+        np.testing.assert_allclose(roughness, sorted(file_roughness), rtol=1e-6)
 
 
 BAD = [

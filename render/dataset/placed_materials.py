@@ -95,6 +95,8 @@ def _problem(key: str, spec: Vary, groups: dict) -> str | None:
         return f"a placed object's material cannot take {field!r} (it varies {', '.join(FIELDS)})"
     if spec.kind not in FIELDS[field]:
         return f"{field} takes {' or '.join(FIELDS[field])}, not {spec.kind}"
+    if field != "base_color.file" and spec.kind == "choice" and any(isinstance(v, str) for v in spec.choice):
+        return f"{field} takes numbers, not files (an image is base_color.file)"  # a files glob arrives as a choice
     if field == "base_color.file":
         missing = [f for f in spec.choice if not isinstance(f, str) or not Path(f).is_file()]
         return f"not an image file: {missing[0]!r}" if missing else None

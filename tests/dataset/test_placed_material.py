@@ -314,12 +314,14 @@ BAD = [
      '"placement.groups.targets.material.roughness": roughness takes values in [0, 1]'),
     ('"placement.groups.targets.material.base_color" = { normal = [[0.5, 0.5, 0.5], [0.1, 0.1, 0.1]] }',
      '"placement.groups.targets.material.base_color": base_color takes hsv or uniform or choice, not normal'),
+    ('"placement.groups.targets.material.roughness" = { files = "tex/*.png" }',
+     '"placement.groups.targets.material.roughness": roughness takes numbers, not files'),
     ('"placement.groups.targets.position" = { uniform = [0.0, 1.0] }',
      '"placement.groups.targets.position": only placement.groups.<name>.material.<field> keys of a placement vary'),
 ]
 
 
-@pytest.mark.parametrize("vary, message", BAD, ids=["group", "field", "empty-glob", "range", "distribution", "not-material"])
+@pytest.mark.parametrize("vary, message", BAD, ids=["group", "field", "empty-glob", "range", "distribution", "files", "not-material"])
 def test_bad_material_keys_are_one_line(folder, vary, message):
     config = _config(folder / "bad", vary)
     with pytest.raises(ConfigError) as e:

@@ -46,6 +46,13 @@ RECTANGLE_THICKNESS_M = 0.1
 MARGIN_M = 0.001
 SHRINK_M = MARGIN_M / 2
 INSET_M = MARGIN_M
+#: how far inside its shrunk hull a part's collision hull may lie: the shrunk hull's vertices are thinned to a
+#: subset whose hull is within this distance of every one of them (:func:`simplified`). Shrinking splits each
+#: vertex of a CoACD part into a cluster (the shipped assets' parts: 150-830 vertices, 500-3100 once shrunk),
+#: and Bullet's contact cost grows with the vertex count; thinned, the parts keep 10-170 (65 on average) and a
+#: step of the bench's 20-asset drop costs about half (docs/placement.md "Cost"). A contact moves inwards by at
+#: most this much, so objects rest 0.3-0.5 mm apart instead of 0.5 mm
+SIMPLIFY_M = 0.0002
 
 
 @dataclass(frozen=True, eq=False)
@@ -86,7 +93,7 @@ class Body:
 
     @cached_property
     def collision_obj(self) -> str:
-        """The shrunk parts (:func:`shrunk`) about the centre of mass as OBJ text, one object per part.
+        """The shrunk and thinned parts (:func:`shrunk`, :func:`simplified`) about the centre of mass as OBJ text, one object per part.
 
         PyBullet makes it a compound of convex hulls. Made once per body:
         the hulls of a few thousand vertices cost more than a second's
@@ -94,7 +101,7 @@ class Body:
         """
         from .decompose import parts_obj
 
-        return parts_obj([shrunk(part) - self.com for part in self.parts])
+        return parts_obj([simplified(shrunk(part)) - self.com for part in self.parts])
 
     def radius(self) -> float:
         """Radius of the sphere about the centre of mass holding every part, metres."""
@@ -258,6 +265,46 @@ def shrunk(part: np.ndarray, margin_m: float = SHRINK_M) -> np.ndarray:
         return HalfspaceIntersection(eq, inside).intersections
     except QhullError:
         return part
+
+
+def hull_distance_m(points: np.ndarray, vertices: np.ndarray) -> float:
+    """The largest distance from any of ``points`` (N, 3) to the convex hull of ``vertices`` (K, 3), metres (0 inside it).
+
+    A point outside a convex polytope is closest to a point of a facet
+    whose plane it lies above, so only those (point, facet) pairs are
+    measured, the nearest facet of each point counting.
+    """
+    import trimesh
+    from scipy.spatial import ConvexHull
+
+    hull = ConvexHull(vertices)
+    above = points @ hull.equations[:, :3].T + hull.equations[:, 3] > 0
+    p, f = np.nonzero(above)
+    if not len(p):
+        return 0.0
+    closest = trimesh.triangles.closest_point(vertices[hull.simplices[f]], points[p])
+    nearest = np.full(len(points), np.inf)
+    np.minimum.at(nearest, p, np.linalg.norm(closest - points[p], axis=1))
+    return float(nearest[np.isfinite(nearest)].max())
+
+
+def simplified(points: np.ndarray, tolerance_m: float = SIMPLIFY_M) -> np.ndarray:
+    """A subset of the vertices of ``points``' convex hull whose hull is within ``tolerance_m`` of every point (K, 3).
+
+    Qhull's ``W`` option builds the hull from the points more than its
+    distance above the hull so far; the result is checked
+    (:func:`hull_distance_m`) and built again with half the distance until
+    it holds (at distance 0 it is the whole hull). Being a subset, the
+    hull lies inside ``points``' hull.
+    """
+    from scipy.spatial import ConvexHull
+
+    above_m = tolerance_m
+    while True:
+        subset = points[ConvexHull(points, qhull_options=f"W{above_m!r}").vertices]
+        if above_m < 1e-3 * tolerance_m or hull_distance_m(points, subset) <= tolerance_m:
+            return subset
+        above_m /= 2
 
 
 def _obj_file(body: Body, folder: Path, index: int) -> Path:

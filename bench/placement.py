@@ -118,6 +118,7 @@ def main() -> None:
         warm_s = time.perf_counter() - t
         out.update({"objects": args.objects, "solver_iterations": args.solver_iterations, "decomposition_cold_s": cold_s,
                     "decomposition_cached_s": warm_s, "cache_speedup": cold_s / warm_s})
+        place(plan, 0, 0)  # the bodies and their collision OBJs made once, as plan.bodies keeps them (bench/tabletop.py's plan did it)
 
     rows, unthinned = [], {}
     for frame in range(args.frames):

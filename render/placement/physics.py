@@ -272,7 +272,10 @@ def hull_distance_m(points: np.ndarray, vertices: np.ndarray) -> float:
 
     A point outside a convex polytope is closest to a point of a facet
     whose plane it lies above, so only those (point, facet) pairs are
-    measured, the nearest facet of each point counting.
+    measured, the nearest facet of each point counting. A sliver facet
+    (qhull's triangulation of coplanar points) has no closest point (NaN);
+    the distance to the nearest vertex, never less than the true distance,
+    bounds every outside point in any case.
     """
     import trimesh
     from scipy.spatial import ConvexHull
@@ -282,10 +285,13 @@ def hull_distance_m(points: np.ndarray, vertices: np.ndarray) -> float:
     p, f = np.nonzero(above)
     if not len(p):
         return 0.0
-    closest = trimesh.triangles.closest_point(vertices[hull.simplices[f]], points[p])
-    nearest = np.full(len(points), np.inf)
-    np.minimum.at(nearest, p, np.linalg.norm(closest - points[p], axis=1))
-    return float(nearest[np.isfinite(nearest)].max())
+    outside = np.unique(p)
+    nearest = np.zeros(len(points))
+    nearest[outside] = np.linalg.norm(points[outside, None] - vertices[None], axis=2).min(axis=1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        closest = trimesh.triangles.closest_point(vertices[hull.simplices[f]], points[p])
+    np.fmin.at(nearest, p, np.linalg.norm(closest - points[p], axis=1))
+    return float(nearest.max())
 
 
 def simplified(points: np.ndarray, tolerance_m: float = SIMPLIFY_M) -> np.ndarray:

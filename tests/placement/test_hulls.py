@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 import trimesh
 
 from render.placement.physics import SIMPLIFY_M, hull_distance_m, shrunk, simplified
@@ -18,6 +19,9 @@ def fine_sphere() -> np.ndarray:
     return shrunk(np.asarray(trimesh.creation.icosphere(subdivisions=4, radius=0.04).vertices, float))
 
 
+# trimesh's hull of the 8868 clustered points has sliver triangles, whose barycentric solve divides by zero; the other
+# triangles around each query point still give its distance
+@pytest.mark.filterwarnings("ignore:divide by zero:RuntimeWarning", "ignore:invalid value:RuntimeWarning")
 def test_thinned_hull_inside_and_within_tolerance():
     points = fine_sphere()
     subset = simplified(points)

@@ -18,7 +18,8 @@ shipped assets, the shipped dataset's placement keys, on the tabletop's
 table; no scatter, no cold decomposition). ``--baseline``: each physics
 frame is also simulated from the same start poses with the collision hulls
 as they were before they were thinned (each part's shrunk hull whole,
-:class:`Unthinned`), the two runs interleaved (the baseline first on odd
+:class:`Unthinned`) and PyBullet's contact breaking threshold (20 mm,
+before it was 5 mm), the two runs interleaved (the baseline first on odd
 frames) and timed in CPU seconds of this process, so that other jobs on a
 shared machine slow both alike; the ratio of the totals is reported.
 
@@ -49,6 +50,9 @@ RESULTS = ROOT / "bench" / "results"
 
 from render.placement.physics import Body, shrunk  # noqa: E402
 
+#: PyBullet's own contact breaking threshold, which simulate used before
+PYBULLET_CONTACT_BREAKING_M = 0.02
+
 
 class Unthinned(Body):
     """A body colliding as its parts' shrunk hulls whole, as before :func:`render.placement.physics.simplified` thinned them."""
@@ -61,7 +65,7 @@ class Unthinned(Body):
 
 
 def baseline_s(plan, seed: int, frame: int, unthinned: dict) -> tuple[float, float]:
-    """CPU seconds and simulated seconds of ``place``'s simulation of a frame with :class:`Unthinned` bodies.
+    """CPU seconds and simulated seconds of ``place``'s simulation of a frame as it was: :class:`Unthinned` bodies, a 20 mm contact breaking threshold.
 
     The same draws and start poses as ``place(plan, seed, frame)``; each
     body's unthinned copy kept in ``unthinned`` across frames, as
@@ -80,7 +84,8 @@ def baseline_s(plan, seed: int, frame: int, unthinned: dict) -> tuple[float, flo
         c.collision_obj  # made before the clock starts: plan.bodies keeps both kinds of bodies' OBJs across frames
     t = time.process_time()
     sim = simulate(copies, start, plan.support, spec.settle_s, time_step_s=spec.time_step_s, solver_iterations=spec.solver_iterations,
-                   rest_speed_mps=spec.rest_speed_mps, rest_angular_speed_dps=spec.rest_angular_speed_dps, rest_window_s=spec.rest_window_s)
+                   rest_speed_mps=spec.rest_speed_mps, rest_angular_speed_dps=spec.rest_angular_speed_dps, rest_window_s=spec.rest_window_s,
+                   contact_breaking_m=PYBULLET_CONTACT_BREAKING_M)
     return time.process_time() - t, sim.time_s
 
 
@@ -90,7 +95,7 @@ def main() -> None:
     ap.add_argument("--objects", type=int, default=20)
     ap.add_argument("--solver-iterations", type=int, default=50)
     ap.add_argument("--tabletop", action="store_true", help="bench/tabletop.py's 20 shipped assets on its table (physics only)")
-    ap.add_argument("--baseline", action="store_true", help="also each frame with the hulls unthinned, interleaved")
+    ap.add_argument("--baseline", action="store_true", help="also each frame as simulated before: hulls unthinned, 20 mm contact breaking")
     args = ap.parse_args()
 
     from render.placement.place import load_placement, place
@@ -150,7 +155,7 @@ def main() -> None:
         out["baseline"] = {"cpu_s_per_frame": base / len(rows), "cpu_s_per_frame_thinned": cpu / len(rows), "speedup": base / cpu,
                            "simulated_s_per_frame": float(base_sims.mean()),
                            "speedup_per_simulated_s": (base / base_sims.sum()) / (cpu / sims.sum())}
-        print(f"against the unthinned hulls: {base / len(rows):.3f} s CPU per frame -> {cpu / len(rows):.3f} s (x{base / cpu:.2f}; "
+        print(f"against the unthinned hulls and 20 mm contact breaking: {base / len(rows):.3f} s CPU per frame -> {cpu / len(rows):.3f} s (x{base / cpu:.2f}; "
               f"per simulated second x{out['baseline']['speedup_per_simulated_s']:.2f}; simulated {base_sims.mean():.2f} s -> {sims.mean():.2f} s)")
     if not args.tabletop:
         scatter = {"method": "scatter", "support": "table", "region": {"min": [-0.5, 0.7, -0.4], "max": [0.5, 0.8, 0.4]},

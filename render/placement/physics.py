@@ -53,6 +53,11 @@ INSET_M = MARGIN_M
 #: step of the bench's 20-asset drop costs about half (docs/placement.md "Cost"). A contact moves inwards by at
 #: most this much, so objects rest 0.3-0.5 mm apart instead of 0.5 mm
 SIMPLIFY_M = 0.0002
+#: Bullet's contact breaking threshold (PyBullet's default 20 mm): shapes whose bounding boxes come closer than it
+#: are tested pair by pair, and contact points are kept until they part by more. With the compound shapes of 4-22
+#: parts, 5 mm cut a step of the bench's 20-asset drop by a further ~25 % (docs/placement.md "Cost"). No contact is
+#: lost: shapes that overlap have overlapping boxes whatever the threshold
+CONTACT_BREAKING_M = 0.005
 
 
 @dataclass(frozen=True, eq=False)
@@ -202,11 +207,11 @@ def _matrix(quat) -> np.ndarray:
     return Rotation.from_quat(np.asarray(quat, float)).as_matrix()
 
 
-def _world(pb, time_step_s: float, solver_iterations: int) -> int:
+def _world(pb, time_step_s: float, solver_iterations: int, contact_breaking_m: float) -> int:
     with _quiet():
         client = pb.connect(pb.DIRECT)
     pb.setPhysicsEngineParameter(fixedTimeStep=time_step_s, numSolverIterations=solver_iterations, numSubSteps=0,
-                                 deterministicOverlappingPairs=1, physicsClientId=client)
+                                 deterministicOverlappingPairs=1, contactBreakingThreshold=contact_breaking_m, physicsClientId=client)
     pb.setGravity(0.0, -GRAVITY_MPS2, 0.0, physicsClientId=client)
     return client
 
@@ -335,7 +340,8 @@ def _add_body(pb, client: int, body: Body, pose: np.ndarray, shapes: dict, folde
 
 def simulate(bodies: list[Body], poses: list[np.ndarray], support: Support, duration_s: float, *, time_step_s: float = 1 / 240,
              solver_iterations: int = 50, rest_speed_mps: Optional[float] = None, rest_angular_speed_dps: float = 1.0,
-             rest_window_s: float = 0.5, record_period_s: Optional[float] = None) -> SimResult:
+             rest_window_s: float = 0.5, record_period_s: Optional[float] = None,
+             contact_breaking_m: float = CONTACT_BREAKING_M) -> SimResult:
     """Drop ``bodies`` from ``poses`` onto ``support`` and simulate.
 
     Parameters
@@ -359,6 +365,9 @@ def simulate(bodies: list[Body], poses: list[np.ndarray], support: Support, dura
         Also keep every body's pose every ``record_period_s`` (rounded to
         whole steps; ``1 / fps`` of a sequence that shows the fall), from
         the start poses at time 0.
+    contact_breaking_m : float
+        Bullet's contact breaking threshold (metres): how far apart two
+        shapes may be and still be tested and keep their contact points.
 
     Returns
     -------
@@ -367,7 +376,7 @@ def simulate(bodies: list[Body], poses: list[np.ndarray], support: Support, dura
     import tempfile
 
     pb = _pybullet()
-    client = _world(pb, time_step_s, solver_iterations)
+    client = _world(pb, time_step_s, solver_iterations, contact_breaking_m)
     try:
         _add_support(pb, client, support)
         shapes: dict = {}

@@ -55,8 +55,8 @@ INSET_M = MARGIN_M
 SIMPLIFY_M = 0.0002
 #: Bullet's contact breaking threshold (PyBullet's default 20 mm): shapes whose bounding boxes come closer than it
 #: are tested pair by pair, and contact points are kept until they part by more. With the compound shapes of 4-22
-#: parts, 5 mm cut a step of the bench's 20-asset drop by a further ~25 % (docs/placement.md "Cost"). No contact is
-#: lost: shapes that overlap have overlapping boxes whatever the threshold
+#: parts, 5 mm cut a step of the bench's 20-asset drop by a further 20-30 % (docs/placement.md "Cost"). Measured over
+#: 22 bin heaps: no render mesh inside another (0.0 mm, as at 20 mm); 2 mm let an object sink 3.8 mm into the floor
 CONTACT_BREAKING_M = 0.005
 
 

@@ -46,7 +46,7 @@ def test_a_heap_of_10_to_20(dropped):
     # a heap, not a layer: some object's lowest point is 1 cm above the floor, so it lies on others
     assert bottoms.max() > 0.5 + 0.01
     # and nothing hovers: the objects on the floor (lowest point within 5 mm) touch it within 1 mm (Bullet's contact
-    # margin, half taken back: they rest 0.5 mm above it)
+    # margin, half taken back: they rest 0.5 mm above it, less the up to 0.2 mm the thinned hulls lie inside the shrunk ones)
     on_floor = bottoms[bottoms < 0.505]
     assert len(on_floor) >= 5 and np.all(np.abs(on_floor - 0.5) <= 1e-3), on_floor - 0.5
 

@@ -279,8 +279,8 @@ def hull_distance_m(points: np.ndarray, vertices: np.ndarray) -> float:
     whose plane it lies above, so only those (point, facet) pairs are
     measured, the nearest facet of each point counting. A sliver facet
     (qhull's triangulation of coplanar points) has no closest point (NaN);
-    the distance to the nearest vertex, never less than the true distance,
-    bounds every outside point in any case.
+    a point above slivers only is bounded by its distance to the nearest
+    vertex, never less than the true distance.
     """
     import trimesh
     from scipy.spatial import ConvexHull
@@ -290,12 +290,13 @@ def hull_distance_m(points: np.ndarray, vertices: np.ndarray) -> float:
     p, f = np.nonzero(above)
     if not len(p):
         return 0.0
-    outside = np.unique(p)
     nearest = np.zeros(len(points))
-    nearest[outside] = np.linalg.norm(points[outside, None] - vertices[None], axis=2).min(axis=1)
+    nearest[np.unique(p)] = np.inf
     with np.errstate(divide="ignore", invalid="ignore"):
         closest = trimesh.triangles.closest_point(vertices[hull.simplices[f]], points[p])
-    np.fmin.at(nearest, p, np.linalg.norm(closest - points[p], axis=1))
+    np.fmin.at(nearest, p, np.linalg.norm(closest - points[p], axis=1))  # fmin: a NaN leaves the other facets' distance
+    slivers = np.flatnonzero(np.isinf(nearest))  # every facet above the point a sliver
+    nearest[slivers] = np.linalg.norm(points[slivers, None] - vertices[None], axis=2).min(axis=1, initial=np.inf)
     return float(nearest.max())
 
 

@@ -46,6 +46,18 @@ RECTANGLE_THICKNESS_M = 0.1
 MARGIN_M = 0.001
 SHRINK_M = MARGIN_M / 2
 INSET_M = MARGIN_M
+#: how far inside its shrunk hull a part's collision hull may lie: the shrunk hull's vertices are thinned to a
+#: subset whose hull is within this distance of every one of them (:func:`simplified`). Shrinking splits each
+#: vertex of a CoACD part into a cluster (the shipped assets' parts: 150-830 vertices, 500-3100 once shrunk),
+#: and Bullet's contact cost grows with the vertex count; thinned, the parts keep 10-170 (65 on average) and a
+#: step of the bench's 20-asset drop costs about half (docs/placement.md "Cost"). A contact moves inwards by at
+#: most this much, so objects rest 0.3-0.5 mm apart instead of 0.5 mm
+SIMPLIFY_M = 0.0002
+#: Bullet's contact breaking threshold (PyBullet's default 20 mm): shapes whose bounding boxes come closer than it
+#: are tested pair by pair, and contact points are kept until they part by more. With the compound shapes of 4-22
+#: parts, 5 mm cut a step of the bench's 20-asset drop by a further 20-30 % (docs/placement.md "Cost"). Measured over
+#: 22 bin heaps: no render mesh inside another (0.0 mm, as at 20 mm); 2 mm let an object sink 3.8 mm into the floor
+CONTACT_BREAKING_M = 0.005
 
 
 @dataclass(frozen=True, eq=False)
@@ -86,7 +98,7 @@ class Body:
 
     @cached_property
     def collision_obj(self) -> str:
-        """The shrunk parts (:func:`shrunk`) about the centre of mass as OBJ text, one object per part.
+        """The shrunk and thinned parts (:func:`shrunk`, :func:`simplified`) about the centre of mass as OBJ text, one object per part.
 
         PyBullet makes it a compound of convex hulls. Made once per body:
         the hulls of a few thousand vertices cost more than a second's
@@ -94,7 +106,7 @@ class Body:
         """
         from .decompose import parts_obj
 
-        return parts_obj([shrunk(part) - self.com for part in self.parts])
+        return parts_obj([simplified(shrunk(part)) - self.com for part in self.parts])
 
     def radius(self) -> float:
         """Radius of the sphere about the centre of mass holding every part, metres."""
@@ -195,11 +207,11 @@ def _matrix(quat) -> np.ndarray:
     return Rotation.from_quat(np.asarray(quat, float)).as_matrix()
 
 
-def _world(pb, time_step_s: float, solver_iterations: int) -> int:
+def _world(pb, time_step_s: float, solver_iterations: int, contact_breaking_m: float) -> int:
     with _quiet():
         client = pb.connect(pb.DIRECT)
     pb.setPhysicsEngineParameter(fixedTimeStep=time_step_s, numSolverIterations=solver_iterations, numSubSteps=0,
-                                 deterministicOverlappingPairs=1, physicsClientId=client)
+                                 deterministicOverlappingPairs=1, contactBreakingThreshold=contact_breaking_m, physicsClientId=client)
     pb.setGravity(0.0, -GRAVITY_MPS2, 0.0, physicsClientId=client)
     return client
 
@@ -260,6 +272,53 @@ def shrunk(part: np.ndarray, margin_m: float = SHRINK_M) -> np.ndarray:
         return part
 
 
+def hull_distance_m(points: np.ndarray, vertices: np.ndarray) -> float:
+    """The largest distance from any of ``points`` (N, 3) to the convex hull of ``vertices`` (K, 3), metres (0 inside it).
+
+    A point outside a convex polytope is closest to a point of a facet
+    whose plane it lies above, so only those (point, facet) pairs are
+    measured, the nearest facet of each point counting. A sliver facet
+    (qhull's triangulation of coplanar points) has no closest point (NaN);
+    a point above slivers only is bounded by its distance to the nearest
+    vertex, never less than the true distance.
+    """
+    import trimesh
+    from scipy.spatial import ConvexHull
+
+    hull = ConvexHull(vertices)
+    above = points @ hull.equations[:, :3].T + hull.equations[:, 3] > 0
+    p, f = np.nonzero(above)
+    if not len(p):
+        return 0.0
+    nearest = np.zeros(len(points))
+    nearest[np.unique(p)] = np.inf
+    with np.errstate(divide="ignore", invalid="ignore"):
+        closest = trimesh.triangles.closest_point(vertices[hull.simplices[f]], points[p])
+    np.fmin.at(nearest, p, np.linalg.norm(closest - points[p], axis=1))  # fmin: a NaN leaves the other facets' distance
+    slivers = np.flatnonzero(np.isinf(nearest))  # every facet above the point a sliver
+    nearest[slivers] = np.linalg.norm(points[slivers, None] - vertices[None], axis=2).min(axis=1, initial=np.inf)
+    return float(nearest.max())
+
+
+def simplified(points: np.ndarray, tolerance_m: float = SIMPLIFY_M) -> np.ndarray:
+    """A subset of the vertices of ``points``' convex hull whose hull is within ``tolerance_m`` of every point (K, 3).
+
+    Qhull's ``W`` option builds the hull from the points more than its
+    distance above the hull so far; the result is checked
+    (:func:`hull_distance_m`) and built again with half the distance until
+    it holds (at distance 0 it is the whole hull). Being a subset, the
+    hull lies inside ``points``' hull.
+    """
+    from scipy.spatial import ConvexHull
+
+    above_m = tolerance_m
+    while True:
+        subset = points[ConvexHull(points, qhull_options=f"W{above_m!r}").vertices]
+        if above_m < 1e-3 * tolerance_m or hull_distance_m(points, subset) <= tolerance_m:
+            return subset
+        above_m /= 2
+
+
 def _obj_file(body: Body, folder: Path, index: int) -> Path:
     """``body``'s collision OBJ (:attr:`Body.collision_obj`) written into ``folder``: PyBullet reads compound shapes from files only."""
     path = folder / f"body{index}.obj"
@@ -282,7 +341,8 @@ def _add_body(pb, client: int, body: Body, pose: np.ndarray, shapes: dict, folde
 
 def simulate(bodies: list[Body], poses: list[np.ndarray], support: Support, duration_s: float, *, time_step_s: float = 1 / 240,
              solver_iterations: int = 50, rest_speed_mps: Optional[float] = None, rest_angular_speed_dps: float = 1.0,
-             rest_window_s: float = 0.5, record_period_s: Optional[float] = None) -> SimResult:
+             rest_window_s: float = 0.5, record_period_s: Optional[float] = None,
+             contact_breaking_m: float = CONTACT_BREAKING_M) -> SimResult:
     """Drop ``bodies`` from ``poses`` onto ``support`` and simulate.
 
     Parameters
@@ -306,6 +366,9 @@ def simulate(bodies: list[Body], poses: list[np.ndarray], support: Support, dura
         Also keep every body's pose every ``record_period_s`` (rounded to
         whole steps; ``1 / fps`` of a sequence that shows the fall), from
         the start poses at time 0.
+    contact_breaking_m : float
+        Bullet's contact breaking threshold (metres): how far apart two
+        shapes may be and still be tested and keep their contact points.
 
     Returns
     -------
@@ -314,7 +377,7 @@ def simulate(bodies: list[Body], poses: list[np.ndarray], support: Support, dura
     import tempfile
 
     pb = _pybullet()
-    client = _world(pb, time_step_s, solver_iterations)
+    client = _world(pb, time_step_s, solver_iterations, contact_breaking_m)
     try:
         _add_support(pb, client, support)
         shapes: dict = {}

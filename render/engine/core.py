@@ -73,9 +73,14 @@ class Engine:
     film_weights : tuple, optional
         ``(wavelengths_nm (n,), weights (3, n))`` of a spectral film; ``None``
         for RGB. Required when ``spec.spectral_film``.
+    own_materials : dict of int -> dict, optional
+        Asset objects (instance id) whose materials are set per frame
+        (:meth:`set_asset_materials`): field -> load-time value
+        (:func:`render.engine.asset_builder.add_asset`). Each gets a
+        shapegroup of its own.
     """
 
-    def __init__(self, loaded, spec: KernelSpec | None = None, film_weights=None):
+    def __init__(self, loaded, spec: KernelSpec | None = None, film_weights=None, own_materials: dict | None = None):
         cfg = loaded.cfg
         self.spec = spec = spec if spec is not None else KernelSpec.of(loaded)
         if spec.spectral_film != (film_weights is not None):
@@ -110,7 +115,10 @@ class Engine:
             if loaded.scene is not None:
                 from .scene_builder import build_dict
 
-                d = build_dict(loaded.scene)
+                self._own_bsdfs = {}  # instance id -> its own BSDFs (own_materials), set by set_asset_materials
+                # an asset's world-space parts, in the asset frame: set_objects poses them by the object's own matrix
+                self._mesh_at_load = {}
+                d = build_dict(loaded.scene, own_materials, self._own_bsdfs, self._mesh_at_load)
                 d["sensor"] = sensor
                 d["integrator"] = integrator
                 self.scene = mi.load_dict(d, optimize=False)
@@ -125,7 +133,7 @@ class Engine:
                 from .xml_scene import load_xml
 
                 self.scene, self.object_names = load_xml(mi, loaded, sensor, integrator)
-                self._groups = {}
+                self._groups, self._own_bsdfs, self._mesh_at_load = {}, {}, {}
         except (SceneError, EngineError):
             raise
         except Exception as e:  # Mitsuba's own loader: broken meshes, textures, XML
@@ -138,9 +146,12 @@ class Engine:
         self._shape_of = None  # the frame's instance id -> the load-time one (None: the same)
         self._loaded_scene = loaded.scene  # object poses at load time, for set_objects
         self._object_params = None  # mi.traverse(scene), made by the first set_objects
-        self._mesh_at_load = {}  # shape id -> (vertices, normals) of a mesh at its load-time pose
+        # shape id -> (vertices, normals) of a mesh at its load-time pose (an asset's world-space part: in the asset frame)
         self._ghost_pass = None
         self._pixels = {}  # (kind, file, encoding) -> the TensorXf a load makes of an image (set_objects, set_lights)
+        self._own_params = {}  # instance id -> per own BSDF, (field -> its key in the scene's mi.traverse, the BSDF's mi.traverse)
+        self._param_owners = None  # (id of the object holding a parameter, its name) -> its key in the scene's mi.traverse
+        self._own_values = {}  # instance id -> field -> the value set_asset_materials gave it last
 
     # ------------------------------------------------------------ loading
     def _instance_table(self):
@@ -149,11 +160,11 @@ class Engine:
 
         mi = self.mi
         pairs = []
-        from .asset_builder import emitter_instance
+        from .asset_builder import world_part_instance
 
         for shape in self.scene.shapes():
             sid = shape.id()
-            inst = int(sid[3:]) if sid.startswith("obj") and sid[3:].isdigit() else emitter_instance(sid)
+            inst = int(sid[3:]) if sid.startswith("obj") and sid[3:].isdigit() else world_part_instance(sid)
             rid = int(dr.reinterpret_array(mi.UInt32, mi.ShapePtr(shape))[0])
             pairs.append((rid, inst))
         table = np.zeros(max([r for r, _ in pairs], default=0) + 1, np.uint32)
@@ -253,8 +264,8 @@ class Engine:
                 params[f"{key}.to_world"] = mi.AffineTransform4f(matrix)
             elif obj.shape != "asset":
                 self._pose_mesh(params, key, relative)
-            for ekey in self._emitter_parts(iid):  # an asset's emissive parts: world-space meshes
-                self._pose_mesh(params, ekey, relative)
+            for ekey in self._world_parts(iid):  # an asset's emissive parts, an own-material asset's parts: world-space meshes
+                self._pose_mesh(params, ekey, matrix)  # from the asset frame (build_dict), not a parked speck's float32 vertices
             if obj.shape == "asset":
                 continue
             if obj.emitter is not None:
@@ -270,6 +281,70 @@ class Engine:
                 if isinstance(value, float) and parameter in params:  # a Python float would be a literal: a new kernel
                     params[parameter] = dr.opaque(mi.Float, value)
         params.update()
+
+    def set_asset_materials(self, materials: dict) -> None:
+        """Set the own materials of asset objects (``own_materials`` at load) through ``mi.traverse``: data only, no recompile.
+
+        Parameters
+        ----------
+        materials : dict of int -> dict
+            Load-time instance id -> field -> value, the fields of
+            :data:`~render.engine.asset_builder.OWN_FIELDS` it was loaded
+            with: ``base_color`` an RGB triple (linear), ``roughness`` and
+            ``metallic`` numbers in [0, 1], ``base_color.file`` an image file
+            (read once per file, decoded as a scene's image texture). Every
+            material of the object's file takes them; a field already holding
+            its value is left alone (a parked slot costs nothing).
+        """
+        import drjit as dr
+
+        from ..scene.description import ImageTexture
+        from .asset_builder import own_parameter
+
+        mi = self.mi
+        if self._object_params is None:
+            self._object_params = mi.traverse(self.scene)
+        params = self._object_params
+        images = []
+        for iid, values in materials.items():
+            if iid not in self._own_params:
+                self._own_params[iid] = self._scene_keys(params, self._own_bsdfs[iid])
+            held = self._own_values.setdefault(iid, {})
+            changed = {f: v for f, v in values.items() if held.get(f) != v}  # a parked slot keeps its values: nothing to do
+            held.update(changed)
+            for keys, own in self._own_params[iid]:
+                for field, value in changed.items():
+                    if field == "base_color":
+                        params[keys[field]] = mi.Color3f(*value)
+                    elif field == "base_color.file":
+                        images.append((own, own_parameter(own, field), self._image(ImageTexture(type="image", file=value))))
+                    else:  # a Python float would be a literal: a new kernel
+                        params[keys[field]] = dr.opaque(mi.Float, value)
+        params.update()
+        # a bitmap given new pixels derives its state from them lazily: one bitmap at a time, each through its own
+        # BSDF's parameters, evaluated now (one update of them all fuses their work into a kernel that differs with
+        # the frame's mix of images; left lazy, the next update evaluates it, a kernel of its own)
+        for own, key, pixels in images:
+            own[key] = pixels
+            own.update()
+            dr.eval(own[key])
+
+    def _scene_keys(self, params, bsdfs) -> list:
+        """Per BSDF of ``bsdfs``: field -> the key of ``params`` (the scene's ``mi.traverse``) that sets it, and the BSDF's own traverse.
+
+        The scene names a shapegroup's BSDFs by traversal order (``shape_3.part0.bsdf...``): a parameter is
+        found by the object that holds it (a texture of the BSDF) and its name.
+        """
+        from .asset_builder import OWN_FIELDS, own_parameter
+
+        if self._param_owners is None:
+            self._param_owners = {(id(node), key.rsplit(".", 1)[-1]): key for key, (_, _, node, _) in params.properties.items()}
+        out = []
+        for own in map(self.mi.traverse, bsdfs):
+            names = {field: own_parameter(own, field) for field in OWN_FIELDS}
+            out.append(({field: self._param_owners[(id(own.properties[name][2]), name.rsplit(".", 1)[-1])]
+                         for field, name in names.items() if name is not None}, own))  # None: not loaded with this field
+        return out
 
     def set_instances(self, shape_of: dict, names: list) -> None:
         """Label a frame's objects with ids of their own: the shapes a loaded scene holds, renumbered (numpy only).
@@ -388,14 +463,18 @@ class Engine:
             params[f"light{index}.intensity.value"] = mi.Color3f(*[float(c) for c in rgb])
         params.update()
 
-    def _emitter_parts(self, iid: int) -> list[str]:
-        """Shape ids of an asset's emissive parts (not instanced, :mod:`render.engine.asset_builder`)."""
-        from .asset_builder import emitter_instance
+    def _world_parts(self, iid: int) -> list[str]:
+        """Shape ids of an asset's world-space parts: emissive, or all of an own-material asset's (:mod:`render.engine.asset_builder`)."""
+        from .asset_builder import world_part_instance
 
-        return [s.id() for s in self.scene.shapes() if emitter_instance(s.id()) == iid]
+        return [s.id() for s in self.scene.shapes() if world_part_instance(s.id()) == iid]
 
     def _pose_mesh(self, params, key, relative):
-        """Set a mesh's vertices (and normals) to ``relative`` (4x4) applied to its load-time pose."""
+        """Set a mesh's vertices (and normals) to ``relative`` (4x4) applied to those ``_mesh_at_load`` holds.
+
+        A mesh's load-time world-space vertices (``relative``: new pose times the load pose's inverse), or an
+        asset's world-space part in its asset frame (``relative``: the object's pose).
+        """
         import drjit as dr
 
         mi = self.mi
@@ -665,25 +744,28 @@ class Engine:
         return out.reshape(n, self.height, W)
 
     def _shapes_of(self, iid: int, shapes: dict) -> dict:
-        """The shapes of object ``iid`` by id: its own, an asset's ``shapegroup`` and its emissive parts."""
-        from .asset_builder import emitter_instance
+        """The shapes of object ``iid`` by id: its own, an asset's ``shapegroup`` and its world-space parts."""
+        from .asset_builder import world_part_instance
         from .scene_builder import shape_key
 
         key = shape_key(iid)
         out = {f"{key}_group": self._groups[key]} if key in self._groups else {}
-        out.update({k: s for k, s in shapes.items() if k == key or emitter_instance(k) == iid})
+        out.update({k: s for k, s in shapes.items() if k == key or world_part_instance(k) == iid})
         return out
 
     def object_bounds(self, instance_id: int) -> tuple[np.ndarray, np.ndarray]:
         """World-space axis-aligned bounds ``(lo, hi)`` (m, (3,) each) of an object as this frame poses it."""
+        from .asset_builder import world_part_instance
         from .scene_builder import shape_key
 
-        key = shape_key(self._load_id(instance_id))
+        iid = self._load_id(instance_id)
+        key = shape_key(iid)
         shape = next((s for s in self.scene.shapes() if s.id() == key), None)
-        if shape is None:
+        # an own-material asset has no shape of that id: its world-space parts' bounds
+        boxes = [shape.bbox()] if shape is not None else [s.bbox() for s in self.scene.shapes() if world_part_instance(s.id()) == iid]
+        if not boxes:
             raise EngineError(f"no shape for instance id {instance_id}")
-        box = shape.bbox()
-        return np.array(box.min, float), np.array(box.max, float)
+        return np.min([np.array(b.min, float) for b in boxes], axis=0), np.max([np.array(b.max, float) for b in boxes], axis=0)
 
     def visible_pixels(self, instance_ids) -> dict:
         """Per object, its visible and its amodal pixel counts in this frame's image.

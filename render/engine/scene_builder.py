@@ -194,13 +194,29 @@ def _shape(obj):
     return {"type": kind}
 
 
-def build_dict(scene: Scene) -> dict:
-    """Mitsuba dict (without sensor and integrator) for our scene description."""
+def build_dict(scene: Scene, own: dict | None = None, bsdfs: dict | None = None, frames: dict | None = None) -> dict:
+    """Mitsuba dict (without sensor and integrator) for our scene description.
+
+    Parameters
+    ----------
+    scene : render.scene.description.Scene
+    own : dict of int -> dict, optional
+        Asset objects (instance id) with materials of their own, set per
+        frame: field -> load-time value (:func:`render.engine.asset_builder.add_asset`; ``base_color.file``: an image file).
+    bsdfs : dict, optional
+        Filled with instance id -> the BSDF objects of each object of ``own``.
+    frames : dict, optional
+        Filled with the asset-frame arrays of every asset's world-space part
+        (:func:`render.engine.asset_builder.add_asset`).
+    """
     d = {"type": "scene"}
     shared = {}  # an asset file's shapegroup, instanced by every object of it (same node and material)
+    own = own or {}
     for i, obj in enumerate(scene.objects, start=1):
         if obj.shape == "asset":
-            _asset(d, i, obj, scene, shared)
+            made = _asset(d, i, obj, scene, shared, own.get(i), frames)
+            if i in own and bsdfs is not None:
+                bsdfs[i] = made
             continue
         shape = _shape(obj)
         shape["to_world"] = _transform(object_to_world(obj))
@@ -218,15 +234,18 @@ def build_dict(scene: Scene) -> dict:
     return d
 
 
-def _asset(d: dict, instance_id: int, obj, scene, shared: dict) -> None:
-    """An asset object: its shapegroup (one per file, node and material) and instance (:mod:`render.engine.asset_builder`)."""
+def _asset(d: dict, instance_id: int, obj, scene, shared: dict, own: dict | None, frames: dict | None = None) -> list:
+    """An asset object: its shapegroup (one per file, node and material, or its own) and instance; its BSDFs (:mod:`render.engine.asset_builder`)."""
     from ..scene.asset_nodes import object_asset
+    from ..scene.description import ImageTexture
     from .asset_builder import add_asset
 
     material = scene.material_of(obj)
     override = _bsdf(material, (1.0, 1.0)) if obj.replaces_materials else None
     key = (str(obj.file), obj.units, obj.node, material.model_dump_json() if obj.replaces_materials else None)
-    add_asset(d, instance_id, object_asset(obj.file, obj.units, obj.node), object_to_world(obj), override, shared, key)
+    if own is not None and "base_color.file" in own:  # the image a frame swaps, loaded as a scene's image texture
+        own = {**own, "base_color.file": texture_dict(ImageTexture(type="image", file=own["base_color.file"]), (1.0, 1.0))}
+    return add_asset(d, instance_id, object_asset(obj.file, obj.units, obj.node), object_to_world(obj), override, shared, key, own, frames)
 
 
 def spot_to_world(light) -> mi.ScalarTransform4f:

@@ -58,6 +58,11 @@ SIMPLIFY_M = 0.0002
 #: parts, 5 mm cut a step of the bench's 20-asset drop by a further 20-30 % (docs/placement.md "Cost"). Measured over
 #: 22 bin heaps: no render mesh inside another (0.0 mm, as at 20 mm); 2 mm let an object sink 3.8 mm into the floor
 CONTACT_BREAKING_M = 0.005
+#: how long a fresh world started at a rest is simulated to check it: the acceptance test's re-simulated second
+#: (docs/placement.md "Physics"). Bullet warm-starts each contact with its last impulse, and a restarted world has
+#: none, so a stack at rest in its own world can slip when restarted (in 6 of 22 bin heaps, up to 1.92 mm), and a
+#: shorter check misses slips that start late (one heap's object stood still for 0.4 s of its restart, then slid)
+RESTART_CHECK_S = 1.0
 
 
 @dataclass(frozen=True, eq=False)
@@ -159,6 +164,9 @@ class SimResult:
         out of the simulation when they did, their poses are where they were then.
     trajectory : list of (float, list of ndarray)
         With ``record_period_s``: (time in seconds, every body's pose) from 0 on.
+    restarts : int
+        Rests that a restart did not confirm (:func:`simulate`): the
+        simulation went on from the restarted world.
     """
 
     poses: list
@@ -169,6 +177,7 @@ class SimResult:
     moving: list
     fallen: list
     trajectory: list = field(default_factory=list)
+    restarts: int = 0
 
 
 @contextlib.contextmanager
@@ -339,11 +348,66 @@ def _add_body(pb, client: int, body: Body, pose: np.ndarray, shapes: dict, folde
     return uid
 
 
+class _World:
+    """A fresh PyBullet client with the support and the bodies not yet fallen, at given poses and at rest.
+
+    Built the same way every time (the same order of shapes and bodies),
+    so two worlds from the same poses step bit for bit alike.
+    """
+
+    def __init__(self, pb, bodies: list[Body], poses: list[np.ndarray], support: Support, fallen: dict, time_step_s: float,
+                 solver_iterations: int, contact_breaking_m: float):
+        import tempfile
+
+        self.pb, self.bodies, self.fallen, self.fallen_at_start = pb, bodies, fallen, set(fallen)
+        self.client = _world(pb, time_step_s, solver_iterations, contact_breaking_m)
+        _add_support(pb, self.client, support)
+        shapes: dict = {}
+        with tempfile.TemporaryDirectory(prefix="render-bullet-") as folder:  # PyBullet reads compound shapes from files only
+            self.uids = {i: _add_body(pb, self.client, b, pose, shapes, Path(folder))
+                         for i, (b, pose) in enumerate(zip(bodies, poses)) if i not in fallen}
+        self.floor = float(support.mesh.vertices[:, 1].min()) - np.array([b.radius() for b in bodies])
+
+    def step(self) -> None:
+        self.pb.stepSimulation(physicsClientId=self.client)
+
+    def take_out_fallen(self) -> None:
+        """Bodies whose centre is below the support's lowest point less their radius: their pose kept in ``fallen``, their body removed."""
+        for i, uid in list(self.uids.items()):
+            if self.pb.getBasePositionAndOrientation(uid, physicsClientId=self.client)[0][1] < self.floor[i]:
+                self.fallen[i] = _pose(self.pb, self.client, uid, self.bodies[i])
+                self.pb.removeBody(uid, physicsClientId=self.client)
+                del self.uids[i]
+
+    def poses(self) -> list[np.ndarray]:
+        return [self.fallen[i] if i in self.fallen else _pose(self.pb, self.client, self.uids[i], b) for i, b in enumerate(self.bodies)]
+
+    def state(self) -> tuple[np.ndarray, np.ndarray]:
+        """Centres of mass (n, 3) and unit quaternions (n, 4) of the bodies (zeros for the fallen)."""
+        c, q = np.zeros((len(self.bodies), 3)), np.tile([0.0, 0.0, 0.0, 1.0], (len(self.bodies), 1))
+        for i, uid in self.uids.items():
+            c[i], q[i] = self.pb.getBasePositionAndOrientation(uid, physicsClientId=self.client)
+        return c, q
+
+    def close(self) -> None:
+        self.pb.disconnect(physicsClientId=self.client)
+
+
 def simulate(bodies: list[Body], poses: list[np.ndarray], support: Support, duration_s: float, *, time_step_s: float = 1 / 240,
              solver_iterations: int = 50, rest_speed_mps: Optional[float] = None, rest_angular_speed_dps: float = 1.0,
              rest_window_s: float = 0.5, record_period_s: Optional[float] = None,
-             contact_breaking_m: float = CONTACT_BREAKING_M) -> SimResult:
+             contact_breaking_m: float = CONTACT_BREAKING_M, restart_check_s: float = RESTART_CHECK_S) -> SimResult:
     """Drop ``bodies`` from ``poses`` onto ``support`` and simulate.
+
+    With a rest threshold, rest is checked by a restart: once every body
+    is at rest, a fresh world is built at those poses (no velocities, no
+    contacts kept from before) and simulated for ``restart_check_s``. If
+    no vertex of any body's parts moved more than ``rest_speed_mps`` and
+    no body turned more than ``rest_angular_speed_dps`` allow over that
+    time, the bodies are at rest and the poses the check started from are
+    returned (a restart from them was seen not to move them). Otherwise
+    the simulation goes on in that world until the next rest, checked
+    again, up to ``duration_s``.
 
     Parameters
     ----------
@@ -352,72 +416,107 @@ def simulate(bodies: list[Body], poses: list[np.ndarray], support: Support, dura
         Start poses, own frame -> world; start velocities are zero.
     support : Support
     duration_s : float
-        The time limit (or the whole time, without a rest threshold).
+        The time limit for reaching rest (a restart check begun before it
+        runs to its end), or the whole time without a rest threshold.
     time_step_s : float
         The fixed step.
     solver_iterations : int
     rest_speed_mps, rest_angular_speed_dps : float
-        Stop once every body's mean speeds over the last ``rest_window_s``
+        At rest once every body's mean speeds over the last ``rest_window_s``
         are below both (the distance its centre of mass moved, m/s; the
         angle it turned, degrees/s); ``rest_speed_mps = None``: run the
         whole ``duration_s``.
     rest_window_s : float
+        Seconds.
     record_period_s : float, optional
         Also keep every body's pose every ``record_period_s`` (rounded to
         whole steps; ``1 / fps`` of a sequence that shows the fall), from
-        the start poses at time 0.
+        the start poses at time 0 up to the returned poses.
     contact_breaking_m : float
         Bullet's contact breaking threshold (metres): how far apart two
         shapes may be and still be tested and keep their contact points.
+    restart_check_s : float
+        Seconds of the restart check (above); 0: the first rest is final
+        (as before the check, bench/rest.py's comparison).
 
     Returns
     -------
     SimResult
     """
-    import tempfile
-
     pb = _pybullet()
-    client = _world(pb, time_step_s, solver_iterations, contact_breaking_m)
+    world = _World(pb, bodies, poses, support, {}, time_step_s, solver_iterations, contact_breaking_m)
+    steps = int(round(duration_s / time_step_s))
+    check_every = max(1, int(round(0.02 / time_step_s)))  # speeds read every 20 ms
+    window = max(1, int(round(rest_window_s / time_step_s / check_every)))  # checks per rest window
+    window_s = window * check_every * time_step_s
+    check_steps = int(round(restart_check_s / time_step_s))
+    record_every = max(1, int(round(record_period_s / time_step_s))) if record_period_s else 0
+    trajectory = [(0.0, [p.copy() for p in poses])] if record_every else []
+    step, restarts, settled = 0, 0, False
+    history: list = []  # (centres, quaternions) at each check, the last window + 1 of them
+    lin = ang = np.zeros(len(bodies))
     try:
-        _add_support(pb, client, support)
-        shapes: dict = {}
-        with tempfile.TemporaryDirectory(prefix="render-bullet-") as folder:  # PyBullet reads compound shapes from files only
-            uids = [_add_body(pb, client, b, pose, shapes, Path(folder)) for b, pose in zip(bodies, poses)]
-        steps = int(round(duration_s / time_step_s))
-        check_every = max(1, int(round(0.02 / time_step_s)))  # speeds read every 20 ms
-        floor = float(support.mesh.vertices[:, 1].min()) - np.array([b.radius() for b in bodies])
-        final: dict = {}  # fallen body -> its pose when it fell
-        window = max(1, int(round(rest_window_s / time_step_s / check_every)))  # checks per rest window
-        history: list = []  # (centres, quaternions) at each check, the last window + 1 of them
-        step, settled = 0, False
-        lin = ang = np.zeros(len(uids))
-        record_every = max(1, int(round(record_period_s / time_step_s))) if record_period_s else 0
-        trajectory = [(0.0, [p.copy() for p in poses])] if record_every else []
         while step < steps:
-            for _ in range(min(check_every, steps - step)):
-                pb.stepSimulation(physicsClientId=client)
-                step += 1
-                if record_every and step % record_every == 0:
-                    trajectory.append((step * time_step_s, [final[i] if i in final else _pose(pb, client, uid, b)
-                                                            for i, (b, uid) in enumerate(zip(bodies, uids))]))
-            for i, uid in enumerate(uids):
-                if i not in final and pb.getBasePositionAndOrientation(uid, physicsClientId=client)[0][1] < floor[i]:
-                    final[i] = _pose(pb, client, uid, bodies[i])
-                    pb.removeBody(uid, physicsClientId=client)
+            step = _advance(world, step, min(check_every, steps - step), record_every, time_step_s, trajectory)
             if rest_speed_mps is None:
                 continue
-            history = (history + [_state(pb, client, uids, final)])[-(window + 1):]
-            if len(history) > window:
-                lin, ang = _mean_speeds(history[0], history[-1], window * check_every * time_step_s)
-                if (lin < rest_speed_mps).all() and (ang < rest_angular_speed_dps).all():
-                    settled = True
-                    break
-        out = [final[i] if i in final else _pose(pb, client, uid, b) for i, (b, uid) in enumerate(zip(bodies, uids))]
+            history = (history + [world.state()])[-(window + 1):]
+            if len(history) <= window:
+                continue
+            lin, ang = _mean_speeds(history[0], history[-1], window_s)
+            if not _at_rest(lin, ang, rest_speed_mps, rest_angular_speed_dps):
+                continue
+            if not check_steps:
+                settled = True
+                break
+            at_rest, fallen = world.poses(), dict(world.fallen)
+            world.close()
+            world = _World(pb, bodies, at_rest, support, fallen, time_step_s, solver_iterations, contact_breaking_m)
+            recorded = len(trajectory)
+            after = _advance(world, step, check_steps, record_every, time_step_s, trajectory)
+            moved_m, turned_deg = _moves(bodies, at_rest, world)
+            lin, ang = moved_m / (check_steps * time_step_s), turned_deg / (check_steps * time_step_s)
+            if _at_rest(lin, ang, rest_speed_mps, rest_angular_speed_dps):
+                settled = True
+                del trajectory[recorded:]  # the returned poses are those the check started from, at ``step``
+                break
+            restarts += 1
+            step = after
+        out = at_rest if settled and check_steps else world.poses()
+        fallen = sorted(world.fallen)
     finally:
-        pb.disconnect(physicsClientId=client)
+        world.close()
     moving = [] if settled else np.flatnonzero((lin >= rest_speed_mps) | (ang >= rest_angular_speed_dps)).tolist() if rest_speed_mps else []
-    return SimResult(out, settled, step * time_step_s, float(lin.max(initial=0.0)), float(ang.max(initial=0.0)), moving, sorted(final),
-                     trajectory)
+    return SimResult(out, settled, step * time_step_s, float(lin.max(initial=0.0)), float(ang.max(initial=0.0)), moving, fallen,
+                     trajectory, restarts)
+
+
+def _advance(world: _World, step: int, count: int, record_every: int, time_step_s: float, trajectory: list) -> int:
+    """``count`` steps of ``world`` from step number ``step``, the poses recorded every ``record_every`` steps (0: never); returns the step number reached."""
+    for _ in range(count):
+        world.step()
+        step += 1
+        if record_every and step % record_every == 0:
+            trajectory.append((step * time_step_s, world.poses()))
+    world.take_out_fallen()
+    return step
+
+
+def _moves(bodies: list[Body], before: list[np.ndarray], world: _World) -> tuple[np.ndarray, np.ndarray]:
+    """How far the farthest vertex of each body's parts moved (m) and how far it turned (deg) from the poses ``before`` to ``world``'s (a fallen body: inf)."""
+    moved, turned = np.zeros(len(bodies)), np.zeros(len(bodies))
+    for i, uid in world.uids.items():
+        a, b = before[i], _pose(world.pb, world.client, uid, bodies[i])
+        p = np.vstack(bodies[i].parts)
+        moved[i] = np.linalg.norm(p @ (b[:3, :3] - a[:3, :3]).T + (b[:3, 3] - a[:3, 3]), axis=1).max()
+        turned[i] = np.degrees(np.arccos(np.clip((np.trace(a[:3, :3].T @ b[:3, :3]) - 1) / 2, -1.0, 1.0)))
+    for i in world.fallen.keys() - world.fallen_at_start:
+        moved[i] = turned[i] = np.inf
+    return moved, turned
+
+
+def _at_rest(lin: np.ndarray, ang: np.ndarray, rest_speed_mps: float, rest_angular_speed_dps: float) -> bool:
+    return bool((lin < rest_speed_mps).all() and (ang < rest_angular_speed_dps).all())
 
 
 def _pose(pb, client: int, uid: int, body: Body) -> np.ndarray:
@@ -427,15 +526,6 @@ def _pose(pb, client: int, uid: int, body: Body) -> np.ndarray:
     m[:3, :3] = _matrix(quat)
     m[:3, 3] = np.asarray(centre) - m[:3, :3] @ body.com
     return m
-
-
-def _state(pb, client: int, uids: list[int], gone: dict) -> tuple[np.ndarray, np.ndarray]:
-    """Centres of mass (n, 3) and unit quaternions (n, 4) of the bodies (zeros for those ``gone``)."""
-    c, q = np.zeros((len(uids), 3)), np.tile([0.0, 0.0, 0.0, 1.0], (len(uids), 1))
-    for i, uid in enumerate(uids):
-        if i not in gone:
-            c[i], q[i] = pb.getBasePositionAndOrientation(uid, physicsClientId=client)
-    return c, q
 
 
 def _mean_speeds(before, after, duration_s: float) -> tuple[np.ndarray, np.ndarray]:

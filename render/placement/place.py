@@ -409,7 +409,8 @@ def place(plan: PlacementPlan, seed: int, frame: int, record_period_s: Optional[
         moving = [drawn[i][3] for i in sim.moving]
         fallen = [drawn[i][3] for i in sim.fallen]
         report = {"method": "physics", "settled": sim.settled, "time_s": round(sim.time_s, 9), "max_speed_mps": sim.max_speed_mps,
-                  "max_angular_speed_dps": sim.max_angular_speed_dps, "moving": moving, "fallen": fallen}
+                  "max_angular_speed_dps": sim.max_angular_speed_dps, "moving": moving, "fallen": fallen,
+                  "restarts": sim.restarts}
         if spec.unsettled == "refuse" and fallen:
             raise PlacementError(f"{plan.where('region')}: frame {frame}: {len(fallen)} object(s) fell off the support {plan.support_name!r} "
                                  f"({', '.join(fallen)}): start them above its middle, or set {plan.prefix}.unsettled = \"render\" to leave them out")

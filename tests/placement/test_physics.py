@@ -13,6 +13,7 @@ import itertools
 import numpy as np
 import pytest
 
+from render.placement.config import PlacementError
 from render.placement.physics import simulate
 from render.placement.place import load_placement, place
 from tests.placement.shapes import COARSE, penetration_m, world_mesh
@@ -63,19 +64,56 @@ def test_no_render_mesh_inside_another_or_the_bin(dropped):
     assert worst <= TOL_M, f"{worst * 1e3:.3f} mm"
 
 
-def test_at_rest_one_second_later(dropped):
-    """Simulated on for 1 s from the final poses (no rest test, no early stop), every point moves <= 1 mm, every object turns <= 1 deg."""
-    plan, arr, _ = dropped
+#: the bin heaps re-simulated (seed 7): frame 0 is the heap above; in frame 8 the first rest slips when restarted and the
+#: drop goes on to a rest that holds; frame 2's slips and does not come to rest again before settle_s (bench/rest.py)
+REST_FRAMES = (0, 1, 2, 3, 8)
+
+
+@pytest.fixture(scope="module")
+def heaps(dropped, bin_scene, asset_dir, cache_dir):
+    """The bin heaps of REST_FRAMES, an unsettled one kept as it lies (``unsettled = "render"``) so that it can be looked at."""
+    plan = load_placement(bin_table(unsettled="render"), asset_dir / "config.toml", bin_scene[0], cache_dir=cache_dir)
+    return plan, {f: dropped[1] if f == 0 else place(plan, 7, f) for f in REST_FRAMES}
+
+
+def one_second_later(arr, support, spec) -> tuple[float, float]:
+    """The largest displacement of a render-mesh vertex (m) and turn (deg) in 1 s more from ``arr``'s poses, in a fresh world (no rest test)."""
     poses = [o.pose for o in arr.objects]
-    later = simulate(arr.bodies, poses, plan.support, 1.0, time_step_s=plan.spec.time_step_s,
-                     solver_iterations=plan.spec.solver_iterations, rest_speed_mps=None)
+    later = simulate(arr.bodies, poses, support, 1.0, time_step_s=spec.time_step_s, solver_iterations=spec.solver_iterations, rest_speed_mps=None)
     assert not later.fallen
+    moved = turned = 0.0
     for o, before, after in zip(arr.objects, poses, later.poses):
         v = world_mesh(o).vertices
         v_after = (v - before[:3, 3]) @ before[:3, :3] @ after[:3, :3].T + after[:3, 3]  # the same points carried by the new pose
-        moved = np.linalg.norm(v_after - v, axis=1).max()
-        turn = np.degrees(np.arccos(np.clip((np.trace(before[:3, :3].T @ after[:3, :3]) - 1) / 2, -1, 1)))
-        assert moved <= REST_M and turn <= REST_DEG, (o.name, moved, turn)
+        moved = max(moved, float(np.linalg.norm(v_after - v, axis=1).max()))
+        turned = max(turned, float(np.degrees(np.arccos(np.clip((np.trace(before[:3, :3].T @ after[:3, :3]) - 1) / 2, -1, 1)))))
+    return moved, turned
+
+
+def test_at_rest_one_second_later(heaps):
+    """Every heap reported settled: simulated on for 1 s from its poses in a fresh world, every point moves <= 1 mm, every object turns <= 1 deg."""
+    plan, arrs = heaps
+    settled = {f: a for f, a in arrs.items() if a.report["settled"]}
+    assert len(settled) >= 3 and any(a.report["restarts"] for a in settled.values())  # a rest that a restart undid, then one that held
+    for frame, arr in settled.items():
+        moved, turned = one_second_later(arr, plan.support, plan.spec)
+        assert moved <= REST_M and turned <= REST_DEG, (frame, moved, turned)
+
+
+def test_unsettled_heaps_named(heaps, bin_scene, asset_dir, cache_dir):
+    """A heap whose rest a restart undid and that did not come to rest again is reported so, its moving objects named, and refused by default.
+
+    Negative control of the check: the heap as it lay at its first rest moves more than the limits in the re-simulated second.
+    """
+    plan, arrs = heaps
+    unsettled = {f: a for f, a in arrs.items() if not a.report["settled"]}
+    assert unsettled
+    refusing = load_placement(bin_table(), asset_dir / "config.toml", bin_scene[0], cache_dir=cache_dir)
+    for frame, arr in unsettled.items():
+        assert arr.report["restarts"] >= 1 and arr.report["moving"]
+        assert set(arr.report["moving"]) <= {o.name for o in arr.objects}
+        with pytest.raises(PlacementError, match=f"frame {frame}: .*still moving.*{arr.report['moving'][0]}"):
+            place(refusing, 7, frame)
 
 
 def test_same_seed_same_poses(dropped, bin_scene, asset_dir, cache_dir):

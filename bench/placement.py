@@ -19,7 +19,8 @@ table; no scatter, no cold decomposition). ``--baseline``: each physics
 frame is also simulated from the same start poses with the collision hulls
 as they were before they were thinned (each part's shrunk hull whole,
 :class:`Unthinned`) and PyBullet's contact breaking threshold (20 mm,
-before it was 5 mm), the two runs interleaved (the baseline first on odd
+before it was 5 mm), the first rest final (no restart check, which came
+later: bench/rest.py measures it alone), the two runs interleaved (the baseline first on odd
 frames) and timed in CPU seconds of this process, so that other jobs on a
 shared machine slow both alike; the ratio of the totals is reported.
 
@@ -65,7 +66,7 @@ class Unthinned(Body):
 
 
 def baseline_s(plan, seed: int, frame: int, unthinned: dict) -> tuple[float, float]:
-    """CPU seconds and simulated seconds of ``place``'s simulation of a frame as it was: :class:`Unthinned` bodies, a 20 mm contact breaking threshold.
+    """CPU seconds and simulated seconds of ``place``'s simulation of a frame as it was: :class:`Unthinned` bodies, a 20 mm contact breaking threshold, no restart check.
 
     The same draws and start poses as ``place(plan, seed, frame)``; each
     body's unthinned copy kept in ``unthinned`` across frames, as
@@ -85,7 +86,7 @@ def baseline_s(plan, seed: int, frame: int, unthinned: dict) -> tuple[float, flo
     t = time.process_time()
     sim = simulate(copies, start, plan.support, spec.settle_s, time_step_s=spec.time_step_s, solver_iterations=spec.solver_iterations,
                    rest_speed_mps=spec.rest_speed_mps, rest_angular_speed_dps=spec.rest_angular_speed_dps, rest_window_s=spec.rest_window_s,
-                   contact_breaking_m=PYBULLET_CONTACT_BREAKING_M)
+                   contact_breaking_m=PYBULLET_CONTACT_BREAKING_M, restart_check_s=0.0)
     return time.process_time() - t, sim.time_s
 
 

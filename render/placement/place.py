@@ -96,8 +96,10 @@ class Arrangement:
     objects : list of Placed
     report : dict
         ``method``; physics: ``settled``, ``time_s``, ``max_speed_mps``,
-        ``max_angular_speed_dps``, ``moving`` and ``fallen`` (names); the
-        frame's JSON ``placement`` block.
+        ``max_angular_speed_dps``, ``moving`` and ``fallen`` (names),
+        ``restarts`` (rests a restart undid,
+        :func:`render.placement.physics.simulate`); the frame's JSON
+        ``placement`` block.
     bodies : list of render.placement.physics.Body
         Physics: the rigid body of each object (to simulate on from the poses).
     trajectory : list of (float, dict)

@@ -156,7 +156,9 @@ class SimResult:
     time_s : float
         Simulated time.
     max_speed_mps, max_angular_speed_dps : float
-        The largest mean speeds over the last rest window.
+        The largest mean speeds over the last rest window, or over the
+        last restart check (:func:`simulate`; there the speed of each
+        body's farthest-moved vertex).
     moving : list of int
         Bodies above a threshold over the last rest window (empty when settled).
     fallen : list of int

@@ -101,10 +101,7 @@ def test_at_rest_one_second_later(heaps):
 
 
 def test_unsettled_heaps_named(heaps, bin_scene, asset_dir, cache_dir):
-    """A heap whose rest a restart undid and that did not come to rest again is reported so, its moving objects named, and refused by default.
-
-    Negative control of the check: the heap as it lay at its first rest moves more than the limits in the re-simulated second.
-    """
+    """A heap whose rest a restart undid and that did not come to rest again is reported so, its moving objects named, and refused by default."""
     plan, arrs = heaps
     unsettled = {f: a for f, a in arrs.items() if not a.report["settled"]}
     assert unsettled

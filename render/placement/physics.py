@@ -471,9 +471,9 @@ def simulate(bodies: list[Body], poses: list[np.ndarray], support: Support, dura
             if not check_steps:
                 settled = True
                 break
-            at_rest, fallen = world.poses(), dict(world.fallen)
+            at_rest, fallen_at_rest = world.poses(), dict(world.fallen)
             world.close()
-            world = _World(pb, bodies, at_rest, support, fallen, time_step_s, solver_iterations, contact_breaking_m)
+            world = _World(pb, bodies, at_rest, support, fallen_at_rest, time_step_s, solver_iterations, contact_breaking_m)
             recorded = len(trajectory)
             after = _advance(world, step, check_steps, record_every, time_step_s, trajectory)
             moved_m, turned_deg = _moves(bodies, at_rest, world)
@@ -483,7 +483,7 @@ def simulate(bodies: list[Body], poses: list[np.ndarray], support: Support, dura
                 del trajectory[recorded:]  # the returned poses are those the check started from, at ``step``
                 break
             restarts += 1
-            step = after
+            step, history = after, [world.state()]  # the next rest window is the check's world's own
         out = at_rest if settled and check_steps else world.poses()
         fallen = sorted(world.fallen)
     finally:

@@ -59,9 +59,10 @@ SIMPLIFY_M = 0.0002
 #: 22 bin heaps: no render mesh inside another (0.0 mm, as at 20 mm); 2 mm let an object sink 3.8 mm into the floor
 CONTACT_BREAKING_M = 0.005
 #: how long a fresh world started at a rest is simulated to check it: the acceptance test's re-simulated second
-#: (docs/placement.md "Physics"). Bullet warm-starts each contact with its last impulse, and a restarted world has
-#: none, so a stack at rest in its own world can slip when restarted (in 6 of 22 bin heaps, up to 1.92 mm), and a
-#: shorter check misses slips that start late (one heap's object stood still for 0.4 s of its restart, then slid)
+#: (docs/placement.md "Physics"). Bullet's persistent manifolds gather contact points over steps and a restarted world
+#: starts with one per pair (measured: 46 against 81 in a heap at rest, 61 after 12 steps), so a stack at rest in its
+#: own world can slip when restarted (in 6 of 22 bin heaps, up to 1.92 mm); a shorter check misses slips that start
+#: late (one heap's object stood still for 0.4 s of its restart, then slid)
 RESTART_CHECK_S = 1.0
 
 

@@ -60,7 +60,7 @@ SIMPLIFY_M = 0.0002
 CONTACT_BREAKING_M = 0.005
 #: how long a fresh world started at a rest is simulated to check it: the acceptance test's re-simulated second
 #: (docs/placement.md "Physics"). Bullet's persistent manifolds gather contact points over steps and a restarted world
-#: starts with one per pair (measured: 46 against 81 in a heap at rest, 61 after 12 steps), so a stack at rest in its
+#: starts with those its first step finds (measured: 46 against 81 in a heap at rest, 61 after 12 steps), so a stack at rest in its
 #: own world can slip when restarted (in 6 of 22 bin heaps, up to 1.92 mm); a shorter check misses slips that start
 #: late (one heap's object stood still for 0.4 s of its restart, then slid)
 RESTART_CHECK_S = 1.0

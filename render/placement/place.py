@@ -96,8 +96,10 @@ class Arrangement:
     objects : list of Placed
     report : dict
         ``method``; physics: ``settled``, ``time_s``, ``max_speed_mps``,
-        ``max_angular_speed_dps``, ``moving`` and ``fallen`` (names); the
-        frame's JSON ``placement`` block.
+        ``max_angular_speed_dps``, ``moving`` and ``fallen`` (names),
+        ``restarts`` (rests a restart undid,
+        :func:`render.placement.physics.simulate`); the frame's JSON
+        ``placement`` block.
     bodies : list of render.placement.physics.Body
         Physics: the rigid body of each object (to simulate on from the poses).
     trajectory : list of (float, dict)
@@ -409,7 +411,8 @@ def place(plan: PlacementPlan, seed: int, frame: int, record_period_s: Optional[
         moving = [drawn[i][3] for i in sim.moving]
         fallen = [drawn[i][3] for i in sim.fallen]
         report = {"method": "physics", "settled": sim.settled, "time_s": round(sim.time_s, 9), "max_speed_mps": sim.max_speed_mps,
-                  "max_angular_speed_dps": sim.max_angular_speed_dps, "moving": moving, "fallen": fallen}
+                  "max_angular_speed_dps": sim.max_angular_speed_dps, "moving": moving, "fallen": fallen,
+                  "restarts": sim.restarts}
         if spec.unsettled == "refuse" and fallen:
             raise PlacementError(f"{plan.where('region')}: frame {frame}: {len(fallen)} object(s) fell off the support {plan.support_name!r} "
                                  f"({', '.join(fallen)}): start them above its middle, or set {plan.prefix}.unsettled = \"render\" to leave them out")

@@ -48,10 +48,7 @@ def flow_figure(folder: str | Path, index: int, path: str | Path) -> None:
         ax.set_title(title, fontsize=9)
         ax.set_xticks([])
         ax.set_yticks([])
-    fig.tight_layout()
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=100, format="png")
-    plt.close(fig)
+    _save(fig, path)
 
 
 def frame_strip(folder: str | Path, frames: list[int], path: str | Path) -> None:
@@ -72,6 +69,13 @@ def frame_strip(folder: str | Path, frames: list[int], path: str | Path) -> None
         ax.set_title(f"frame {index}, t = {time_s:.3f} s", fontsize=8)
         ax.set_xticks([])
         ax.set_yticks([])
+    _save(fig, path)
+
+
+def _save(fig, path: str | Path) -> None:
+    """Lay out ``fig``, write it to ``path`` as a 100 dpi PNG (atomically) and close it."""
+    import matplotlib.pyplot as plt
+
     fig.tight_layout()
     with atomic_path(path) as tmp:
         fig.savefig(tmp, dpi=100, format="png")

@@ -64,6 +64,14 @@ CONTACT_BREAKING_M = 0.005
 #: own world can slip when restarted (in 6 of 22 bin heaps, up to 1.92 mm); a shorter check misses slips that start
 #: late (one heap's object stood still for 0.4 s of its restart, then slid)
 RESTART_CHECK_S = 1.0
+#: a restart check starts once every body's mean speeds over the last CHECK_START_WINDOW_S are below
+#: CHECK_START_FACTOR times the rest thresholds, and fails at the first read at which a body is past the check's
+#: limit (the drop going on in the check's world): the check is the rest test. Measured side by side against a check
+#: started after a rest window (0.5 s) at the thresholds and run to its end: 10 tabletop drops 1.19 s against 1.36 s
+#: of CPU a frame, 22 bin heaps 0.77 s against 0.81 s, 18 against 17 settled, none moving over 1 mm / 1 deg in a
+#: re-simulated second (docs/placement.md "Cost")
+CHECK_START_WINDOW_S = 0.1
+CHECK_START_FACTOR = 10.0
 
 
 @dataclass(frozen=True, eq=False)
@@ -113,6 +121,14 @@ class Body:
         from .decompose import parts_obj
 
         return parts_obj([simplified(shrunk(part)) - self.com for part in self.parts])
+
+    @cached_property
+    def extreme_points(self) -> np.ndarray:
+        """The vertices of the convex hull of all its parts' vertices (K, 3), own frame: a rigid motion moves none of the parts' vertices farther than the farthest of these (a convex function's maximum over a polytope is at a vertex)."""
+        from scipy.spatial import ConvexHull
+
+        p = np.vstack(self.parts)
+        return p[ConvexHull(p).vertices]
 
     def radius(self) -> float:
         """Radius of the sphere about the centre of mass holding every part, metres."""
@@ -399,18 +415,23 @@ class _World:
 def simulate(bodies: list[Body], poses: list[np.ndarray], support: Support, duration_s: float, *, time_step_s: float = 1 / 240,
              solver_iterations: int = 50, rest_speed_mps: Optional[float] = None, rest_angular_speed_dps: float = 1.0,
              rest_window_s: float = 0.5, record_period_s: Optional[float] = None,
-             contact_breaking_m: float = CONTACT_BREAKING_M, restart_check_s: float = RESTART_CHECK_S) -> SimResult:
+             contact_breaking_m: float = CONTACT_BREAKING_M, restart_check_s: float = RESTART_CHECK_S,
+             check_start_window_s: float = CHECK_START_WINDOW_S, check_start_factor: float = CHECK_START_FACTOR) -> SimResult:
     """Drop ``bodies`` from ``poses`` onto ``support`` and simulate.
 
-    With a rest threshold, rest is checked by a restart: once every body
-    is at rest, a fresh world is built at those poses (no velocities, no
-    contacts kept from before) and simulated for ``restart_check_s``. If
-    no vertex of any body's parts moved more than ``rest_speed_mps`` and
-    no body turned more than ``rest_angular_speed_dps`` allow over that
-    time, the bodies are at rest and the poses the check started from are
-    returned (a restart from them was seen not to move them). Otherwise
-    the simulation goes on in that world until the next rest, checked
-    again, up to ``duration_s``.
+    With a rest threshold, rest is decided by a restart: once every body
+    is nearly at rest (its mean speeds over ``check_start_window_s`` below
+    ``check_start_factor`` times the thresholds), a fresh world is built
+    at those poses (no velocities, no contacts kept from before) and
+    simulated for ``restart_check_s``. If no vertex of any body's parts
+    moved more than ``rest_speed_mps`` and no body turned more than
+    ``rest_angular_speed_dps`` allow over that time, the bodies are at
+    rest and the poses the check started from are returned (a restart
+    from them was seen not to move them). The check fails at the first
+    read (every 20 ms) at which a body is past that limit, and the
+    simulation goes on in its world until the next near rest, checked
+    again, up to ``duration_s``: the check is the rest test, and the
+    fresh world is the drop's continuation.
 
     Parameters
     ----------
@@ -430,7 +451,7 @@ def simulate(bodies: list[Body], poses: list[np.ndarray], support: Support, dura
         angle it turned, degrees/s); ``rest_speed_mps = None``: run the
         whole ``duration_s``.
     rest_window_s : float
-        Seconds.
+        Seconds; without a restart check (``restart_check_s = 0``) only.
     record_period_s : float, optional
         Also keep every body's pose every ``record_period_s`` (rounded to
         whole steps; ``1 / fps`` of a sequence that shows the fall), from
@@ -441,6 +462,10 @@ def simulate(bodies: list[Body], poses: list[np.ndarray], support: Support, dura
     restart_check_s : float
         Seconds of the restart check (above); 0: the first rest is final
         (as before the check, bench/rest.py's comparison).
+    check_start_window_s, check_start_factor : float
+        A restart check starts once the mean speeds over the last
+        ``check_start_window_s`` (seconds) are below ``check_start_factor``
+        times the rest thresholds.
 
     Returns
     -------
@@ -450,7 +475,8 @@ def simulate(bodies: list[Body], poses: list[np.ndarray], support: Support, dura
     world = _World(pb, bodies, poses, support, {}, time_step_s, solver_iterations, contact_breaking_m)
     steps = int(round(duration_s / time_step_s))
     check_every = max(1, int(round(0.02 / time_step_s)))  # speeds read every 20 ms
-    window = max(1, int(round(rest_window_s / time_step_s / check_every)))  # checks per rest window
+    window_s = check_start_window_s if restart_check_s else rest_window_s
+    window = max(1, int(round(window_s / time_step_s / check_every)))  # reads per window
     window_s = window * check_every * time_step_s
     check_steps = int(round(restart_check_s / time_step_s))
     record_every = max(1, int(round(record_period_s / time_step_s))) if record_period_s else 0
@@ -458,6 +484,8 @@ def simulate(bodies: list[Body], poses: list[np.ndarray], support: Support, dura
     step, restarts, settled = 0, 0, False
     history: list = []  # (centres, quaternions) at each check, the last window + 1 of them
     lin = ang = np.zeros(len(bodies))
+    start_factor = check_start_factor if check_steps else 1.0
+    points = [b.extreme_points for b in bodies]
     try:
         while step < steps:
             step = _advance(world, step, min(check_every, steps - step), record_every, time_step_s, trajectory)
@@ -467,7 +495,7 @@ def simulate(bodies: list[Body], poses: list[np.ndarray], support: Support, dura
             if len(history) <= window:
                 continue
             lin, ang = _mean_speeds(history[0], history[-1], window_s)
-            if not _at_rest(lin, ang, rest_speed_mps, rest_angular_speed_dps):
+            if not _at_rest(lin, ang, start_factor * rest_speed_mps, start_factor * rest_angular_speed_dps):
                 continue
             if not check_steps:
                 settled = True
@@ -476,10 +504,9 @@ def simulate(bodies: list[Body], poses: list[np.ndarray], support: Support, dura
             world.close()
             world = _World(pb, bodies, at_rest, support, fallen_at_rest, time_step_s, solver_iterations, contact_breaking_m)
             recorded = len(trajectory)
-            after = _advance(world, step, check_steps, record_every, time_step_s, trajectory)
-            moved_m, turned_deg = _moves(bodies, at_rest, world)
-            lin, ang = moved_m / (check_steps * time_step_s), turned_deg / (check_steps * time_step_s)
-            if _at_rest(lin, ang, rest_speed_mps, rest_angular_speed_dps):
+            held, after, lin, ang = _restart_check(world, points, at_rest, step, check_steps, check_every, record_every, time_step_s,
+                                                   trajectory, rest_speed_mps, rest_angular_speed_dps)
+            if held:
                 settled = True
                 del trajectory[recorded:]  # the returned poses are those the check started from, at ``step``
                 break
@@ -505,12 +532,34 @@ def _advance(world: _World, step: int, count: int, record_every: int, time_step_
     return step
 
 
-def _moves(bodies: list[Body], before: list[np.ndarray], world: _World) -> tuple[np.ndarray, np.ndarray]:
-    """How far the farthest vertex of each body's parts moved (m) and how far it turned (deg) from the poses ``before`` to ``world``'s (a fallen body: inf)."""
-    moved, turned = np.zeros(len(bodies)), np.zeros(len(bodies))
+def _restart_check(world: _World, points: list[np.ndarray], before: list[np.ndarray], step: int, check_steps: int, check_every: int,
+                   record_every: int, time_step_s: float, trajectory: list, rest_speed_mps: float,
+                   rest_angular_speed_dps: float) -> tuple[bool, int, np.ndarray, np.ndarray]:
+    """Simulate the fresh ``world`` from the poses ``before`` for ``check_steps``, stopping at the first read (every ``check_every`` steps) at which a body is farther than the check allows.
+
+    Returns whether it held, the step number reached and the speeds over
+    the check (m/s, deg/s: displacement over the whole check's time). A
+    failure is final the moment it is seen (a displacement already over the
+    limit stays a failure of the whole check), so the rest of the check's
+    time is the drop's own, in this world.
+    """
+    check_s = check_steps * time_step_s
+    end = step + check_steps
+    while step < end:
+        step = _advance(world, step, min(check_every, end - step), record_every, time_step_s, trajectory)
+        moved_m, turned_deg = _moves(points, before, world)
+        lin, ang = moved_m / check_s, turned_deg / check_s
+        if not _at_rest(lin, ang, rest_speed_mps, rest_angular_speed_dps):
+            return False, step, lin, ang
+    return True, step, lin, ang
+
+
+def _moves(points: list[np.ndarray], before: list[np.ndarray], world: _World) -> tuple[np.ndarray, np.ndarray]:
+    """How far the farthest of each body's ``points`` (own frame) moved (m) and how far it turned (deg) from the poses ``before`` to ``world``'s (a fallen body: inf)."""
+    moved, turned = np.zeros(len(points)), np.zeros(len(points))
     for i, uid in world.uids.items():
-        a, b = before[i], _pose(world.pb, world.client, uid, bodies[i])
-        p = np.vstack(bodies[i].parts)
+        a, b = before[i], _pose(world.pb, world.client, uid, world.bodies[i])
+        p = points[i]
         moved[i] = np.linalg.norm(p @ (b[:3, :3] - a[:3, :3]).T + (b[:3, 3] - a[:3, 3]), axis=1).max()
         turned[i] = np.degrees(np.arccos(np.clip((np.trace(a[:3, :3].T @ b[:3, :3]) - 1) / 2, -1.0, 1.0)))
     for i in world.fallen.keys() - world.fallen_at_start:

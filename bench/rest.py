@@ -2,8 +2,8 @@
 
 For each frame, the same draws and start poses are dropped twice, side
 by side: as ``place`` drops them (``simulate``'s restart check: a rest is
-accepted once a fresh world built at its poses stays at rest over the
-rest window) and as before the check (the first rest is final). Each
+accepted once a fresh world built at its poses moves nothing past the
+rest thresholds in 1 s) and as before the check (the first rest is final). Each
 result is then simulated for 1 s more in a fresh PyBullet world from its
 poses (zero velocities, no rest test), as
 ``tests/placement/test_physics.py::test_at_rest_one_second_later`` does,

@@ -64,9 +64,9 @@ def test_no_render_mesh_inside_another_or_the_bin(dropped):
     assert worst <= TOL_M, f"{worst * 1e3:.3f} mm"
 
 
-#: the bin heaps re-simulated (seed 7): frame 0 is the heap above; in frame 8 the first rest slips when restarted and the
-#: drop goes on to a rest that holds; frame 2's slips and does not come to rest again before settle_s (bench/rest.py)
-REST_FRAMES = (0, 1, 2, 3, 8)
+#: the bin heaps re-simulated (seed 7): frame 0 is the heap above; in frame 4 the first restart check fails and the
+#: drop goes on to a rest that holds; frame 2's checks fail until settle_s (bench/rest.py)
+REST_FRAMES = (0, 1, 2, 3, 4)
 
 
 @pytest.fixture(scope="module")

@@ -545,13 +545,32 @@ def _restart_check(world: _World, points: list[np.ndarray], before: list[np.ndar
     """
     check_s = check_steps * time_step_s
     end = step + check_steps
+    start = world.state()
+    radii_m = np.array([b.radius() for b in world.bodies])
     while step < end:
         step = _advance(world, step, min(check_every, end - step), record_every, time_step_s, trajectory)
+        if step < end and _surely_still(start, world, radii_m, rest_speed_mps * check_s, rest_angular_speed_dps * check_s):
+            continue
         moved_m, turned_deg = _moves(points, before, world)
         lin, ang = moved_m / check_s, turned_deg / check_s
         if not _at_rest(lin, ang, rest_speed_mps, rest_angular_speed_dps):
             return False, step, lin, ang
     return True, step, lin, ang
+
+
+def _surely_still(start, world: _World, radii_m: np.ndarray, limit_m: float, limit_deg: float) -> bool:
+    """Whether no body can have moved a point ``limit_m`` or turned ``limit_deg`` since the state ``start``, by a bound from the centres and quaternions alone.
+
+    A point ``r`` from the centre moves at most the centre's displacement
+    plus ``2 sin(angle / 2) r``; the bound saves :func:`_moves`'s poses and
+    vertices at most reads of a check (a tenth of a tabletop drop's CPU).
+    """
+    if world.fallen.keys() - world.fallen_at_start:
+        return False
+    c, q = world.state()
+    angle = 2 * np.arccos(np.clip(np.abs(np.einsum("ij,ij->i", q, start[1])), 0.0, 1.0))
+    bound_m = np.linalg.norm(c - start[0], axis=1) + 2 * np.sin(angle / 2) * radii_m
+    return bool((bound_m < limit_m).all() and (np.degrees(angle) < limit_deg).all())
 
 
 def _moves(points: list[np.ndarray], before: list[np.ndarray], world: _World) -> tuple[np.ndarray, np.ndarray]:

@@ -173,7 +173,7 @@ class SimResult:
     time_s : float
         Simulated time.
     max_speed_mps, max_angular_speed_dps : float
-        The largest mean speeds over the last rest window, or over the
+        The largest mean speeds over the last window read, or over the
         last restart check (:func:`simulate`; there the speed of each
         body's farthest-moved vertex).
     moving : list of int
@@ -184,8 +184,8 @@ class SimResult:
     trajectory : list of (float, list of ndarray)
         With ``record_period_s``: (time in seconds, every body's pose) from 0 on.
     restarts : int
-        Rests that a restart did not confirm (:func:`simulate`): the
-        simulation went on from the restarted world.
+        Restart checks that failed (:func:`simulate`): the simulation went
+        on in the check's world.
     """
 
     poses: list

@@ -53,6 +53,8 @@ from render.placement.physics import Body, shrunk  # noqa: E402
 
 #: PyBullet's own contact breaking threshold, which simulate used before
 PYBULLET_CONTACT_BREAKING_M = 0.02
+#: the rest test's window before the restart check (mean speeds over it below the thresholds: at rest)
+BEFORE_REST_WINDOW_S = 0.5
 
 
 class Unthinned(Body):
@@ -85,7 +87,7 @@ def baseline_s(plan, seed: int, frame: int, unthinned: dict) -> tuple[float, flo
         c.collision_obj  # made before the clock starts: plan.bodies keeps both kinds of bodies' OBJs across frames
     t = time.process_time()
     sim = simulate(copies, start, plan.support, spec.settle_s, time_step_s=spec.time_step_s, solver_iterations=spec.solver_iterations,
-                   rest_speed_mps=spec.rest_speed_mps, rest_angular_speed_dps=spec.rest_angular_speed_dps, rest_window_s=spec.rest_window_s,
+                   rest_speed_mps=spec.rest_speed_mps, rest_angular_speed_dps=spec.rest_angular_speed_dps, rest_window_s=BEFORE_REST_WINDOW_S,
                    contact_breaking_m=PYBULLET_CONTACT_BREAKING_M, restart_check_s=0.0)
     return time.process_time() - t, sim.time_s
 

@@ -43,6 +43,8 @@ RESULTS = ROOT / "bench" / "results"
 LIMIT_M, LIMIT_DEG = 1e-3, 1.0
 #: metres per unit of a placement group's ``units``
 METRES = {"m": 1.0, "cm": 0.01, "mm": 0.001}
+#: the plain rest test's window, as before the restart check (without the check: at rest once mean speeds over it are below the thresholds)
+BEFORE_REST_WINDOW_S = 0.5
 
 
 def render_points(plan, drawn, cache: dict) -> list[np.ndarray]:
@@ -73,7 +75,7 @@ def drop(plan, seed: int, frame: int, restart_check: bool):
     spec = plan.spec
     t = time.process_time()
     sim = simulate(bodies, start, plan.support, spec.settle_s, time_step_s=spec.time_step_s, solver_iterations=spec.solver_iterations,
-                   rest_speed_mps=spec.rest_speed_mps, rest_angular_speed_dps=spec.rest_angular_speed_dps, rest_window_s=spec.rest_window_s,
+                   rest_speed_mps=spec.rest_speed_mps, rest_angular_speed_dps=spec.rest_angular_speed_dps, rest_window_s=spec.rest_window_s if restart_check else BEFORE_REST_WINDOW_S,
                    restart_check_s=RESTART_CHECK_S if restart_check else 0.0)
     return drawn, bodies, sim, time.process_time() - t
 

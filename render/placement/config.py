@@ -115,10 +115,11 @@ class Placement(Strict):
     region: Region
     #: physics: the simulated time limit
     settle_s: Annotated[float, Field(gt=0, le=120)] = 4.0
-    #: physics: every object slower than both, over rest_window_s, is at rest
+    #: physics: the rest thresholds. Mean speeds over rest_window_s below 10 times both start a restart check
+    #: (render.placement.physics.simulate), which is passed when a fresh world moves nothing farther than both allow in 1 s
     rest_speed_mps: PositiveFloat = 0.001
     rest_angular_speed_dps: PositiveFloat = 1.0
-    rest_window_s: Annotated[float, Field(gt=0, le=10)] = 0.5
+    rest_window_s: Annotated[float, Field(gt=0, le=10)] = 0.1  # physics.REST_WINDOW_S (not imported: the schema loads no PyBullet)
     #: physics: the fixed time step and the constraint solver's iterations per step
     time_step_s: Annotated[float, Field(gt=0, le=0.05)] = 1.0 / 240.0
     solver_iterations: Annotated[int, Field(ge=1, le=1000)] = 50

@@ -64,13 +64,13 @@ CONTACT_BREAKING_M = 0.005
 #: own world can slip when restarted (in 6 of 22 bin heaps, up to 1.92 mm); a shorter check misses slips that start
 #: late (one heap's object stood still for 0.4 s of its restart, then slid)
 RESTART_CHECK_S = 1.0
-#: a restart check starts once every body's mean speeds over the last CHECK_START_WINDOW_S are below
+#: a restart check starts once every body's mean speeds over the last REST_WINDOW_S (the config's rest_window_s) are below
 #: CHECK_START_FACTOR times the rest thresholds, and fails at the first read at which a body is past the check's
 #: limit (the drop going on in the check's world): the check is the rest test. Measured side by side against a check
 #: started after a rest window (0.5 s) at the thresholds and run to its end: 10 tabletop drops 1.19 s against 1.36 s
 #: of CPU a frame, 22 bin heaps 0.77 s against 0.81 s, 18 against 17 settled, none moving over 1 mm / 1 deg in a
 #: re-simulated second (docs/placement.md "Cost")
-CHECK_START_WINDOW_S = 0.1
+REST_WINDOW_S = 0.1
 CHECK_START_FACTOR = 10.0
 
 
@@ -414,13 +414,13 @@ class _World:
 
 def simulate(bodies: list[Body], poses: list[np.ndarray], support: Support, duration_s: float, *, time_step_s: float = 1 / 240,
              solver_iterations: int = 50, rest_speed_mps: Optional[float] = None, rest_angular_speed_dps: float = 1.0,
-             rest_window_s: float = 0.5, record_period_s: Optional[float] = None,
+             rest_window_s: float = REST_WINDOW_S, record_period_s: Optional[float] = None,
              contact_breaking_m: float = CONTACT_BREAKING_M, restart_check_s: float = RESTART_CHECK_S,
-             check_start_window_s: float = CHECK_START_WINDOW_S, check_start_factor: float = CHECK_START_FACTOR) -> SimResult:
+             check_start_factor: float = CHECK_START_FACTOR) -> SimResult:
     """Drop ``bodies`` from ``poses`` onto ``support`` and simulate.
 
     With a rest threshold, rest is decided by a restart: once every body
-    is nearly at rest (its mean speeds over ``check_start_window_s`` below
+    is nearly at rest (its mean speeds over ``rest_window_s`` below
     ``check_start_factor`` times the thresholds), a fresh world is built
     at those poses (no velocities, no contacts kept from before) and
     simulated for ``restart_check_s``. If no vertex of any body's parts
@@ -446,12 +446,14 @@ def simulate(bodies: list[Body], poses: list[np.ndarray], support: Support, dura
         The fixed step.
     solver_iterations : int
     rest_speed_mps, rest_angular_speed_dps : float
-        At rest once every body's mean speeds over the last ``rest_window_s``
-        are below both (the distance its centre of mass moved, m/s; the
-        angle it turned, degrees/s); ``rest_speed_mps = None``: run the
+        The rest thresholds (the distance a centre of mass moved, m/s; the
+        angle a body turned, degrees/s); ``rest_speed_mps = None``: run the
         whole ``duration_s``.
     rest_window_s : float
-        Seconds; without a restart check (``restart_check_s = 0``) only.
+        Seconds the mean speeds are taken over: below
+        ``check_start_factor`` times the thresholds a restart check starts;
+        without one (``restart_check_s = 0``), below the thresholds the
+        bodies are at rest.
     record_period_s : float, optional
         Also keep every body's pose every ``record_period_s`` (rounded to
         whole steps; ``1 / fps`` of a sequence that shows the fall), from
@@ -462,10 +464,9 @@ def simulate(bodies: list[Body], poses: list[np.ndarray], support: Support, dura
     restart_check_s : float
         Seconds of the restart check (above); 0: the first rest is final
         (as before the check, bench/rest.py's comparison).
-    check_start_window_s, check_start_factor : float
+    check_start_factor : float
         A restart check starts once the mean speeds over the last
-        ``check_start_window_s`` (seconds) are below ``check_start_factor``
-        times the rest thresholds.
+        ``rest_window_s`` are below this many times the rest thresholds.
 
     Returns
     -------
@@ -475,8 +476,7 @@ def simulate(bodies: list[Body], poses: list[np.ndarray], support: Support, dura
     world = _World(pb, bodies, poses, support, {}, time_step_s, solver_iterations, contact_breaking_m)
     steps = int(round(duration_s / time_step_s))
     check_every = max(1, int(round(0.02 / time_step_s)))  # speeds read every 20 ms
-    window_s = check_start_window_s if restart_check_s else rest_window_s
-    window = max(1, int(round(window_s / time_step_s / check_every)))  # reads per window
+    window = max(1, int(round(rest_window_s / time_step_s / check_every)))  # reads per window
     window_s = window * check_every * time_step_s
     check_steps = int(round(restart_check_s / time_step_s))
     record_every = max(1, int(round(record_period_s / time_step_s))) if record_period_s else 0

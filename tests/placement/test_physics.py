@@ -122,6 +122,33 @@ def test_same_seed_same_poses(dropped, bin_scene, asset_dir, cache_dir):
     assert len(other.objects) != len(arr.objects) or not all(np.array_equal(a.pose, b.pose) for a, b in zip(arr.objects, other.objects))
 
 
+def test_the_rest_window_is_the_configs(table_scene, asset_dir, cache_dir):
+    """``rest_window_s`` is the window whose mean speeds start the restart check: a ball's rest is found only once a whole window lies after its landing.
+
+    The check starts when the ball's centre moved less than 10 times
+    ``rest_speed_mps`` times the window (1 mm for 0.1 s, 5 mm for 0.5 s)
+    over the last window, so not before it came within that distance of
+    where it lies plus one window (less a read, 20 ms, for the reads'
+    grid); the check passes at once for a ball lying still, and the
+    returned time is the check's start. A dead key (one fixed window) would
+    find both rests at the same time.
+    """
+    table = {"method": "physics", "support": "table", "region": {"min": [-0.05, 0.9, -0.05], "max": [0.05, 1.0, 0.05]},
+             "groups": [{"name": "ball", "assets": ["assets/sphere.ply"], "count": [1, 1]}]}
+    found = {}
+    for window_s in (0.1, 0.5):
+        plan = load_placement({**table, "rest_window_s": window_s}, asset_dir / "config.toml", table_scene, cache_dir=cache_dir)
+        arr = place(plan, 0, 0, record_period_s=plan.spec.time_step_s)
+        assert arr.report["settled"]
+        centre = np.array([at["ball/0"][:3, 3] for _, at in arr.trajectory])
+        times = np.array([t for t, _ in arr.trajectory])
+        near = np.linalg.norm(centre - centre[-1], axis=1) < 10 * plan.spec.rest_speed_mps * window_s
+        came_s = times[np.flatnonzero(~near)[-1] + 1]  # from then on within the window's allowance of where it lies
+        assert arr.report["time_s"] >= came_s + window_s - 0.02, (window_s, arr.report["time_s"], came_s)
+        found[window_s] = arr.report["time_s"]
+    assert found[0.5] > found[0.1] + 0.1, found
+
+
 def test_the_fall_recorded(table_scene, asset_dir, cache_dir):
     """At 24 fps (10 steps of 1/240 s): samples at k/24 s from the start poses; a ball falls as g t^2 / 2 until it lands, then lies where place() says."""
     table = {"method": "physics", "support": "table", "region": {"min": [-0.05, 0.9, -0.05], "max": [0.05, 1.0, 0.05]},

@@ -20,8 +20,8 @@ Every material of the placed object's file takes the drawn values; its
 other fields stay the file's (normal, bump, roughness or metallic maps that
 are not varied, emission, opacity, ...). A varied field loses the file's
 texture for it (``base_color``: the base colour texture and the vertex
-colours). The objects of a group whose materials vary get shapegroups of
-their own (:mod:`render.engine.asset_builder`): the pool's slots of that
+colours). The objects of a group whose materials vary are not instanced
+(:mod:`render.engine.asset_builder`): the pool's slots of that
 group each hold their meshes. A slot the frame does not show is set back
 to its load-time values, so a frame's materials never depend on the frames
 a worker rendered before.

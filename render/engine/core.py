@@ -76,8 +76,8 @@ class Engine:
     own_materials : dict of int -> dict, optional
         Asset objects (instance id) whose materials are set per frame
         (:meth:`set_asset_materials`): field -> load-time value
-        (:func:`render.engine.asset_builder.add_asset`). Each gets a
-        shapegroup of its own.
+        (:func:`render.engine.asset_builder.add_asset`). Each gets meshes
+        and BSDFs of its own, in world space (not instanced).
     """
 
     def __init__(self, loaded, spec: KernelSpec | None = None, film_weights=None, own_materials: dict | None = None):
@@ -116,7 +116,8 @@ class Engine:
                 from .scene_builder import build_dict
 
                 self._own_bsdfs = {}  # instance id -> its own BSDFs (own_materials), set by set_asset_materials
-                # an asset's world-space parts, in the asset frame: set_objects poses them by the object's own matrix
+                # shape id -> (vertices, normals) of a mesh at its load-time pose; an asset's world-space part's in the
+                # asset frame: set_objects poses those by the object's own matrix
                 self._mesh_at_load = {}
                 d = build_dict(loaded.scene, own_materials, self._own_bsdfs, self._mesh_at_load)
                 d["sensor"] = sensor
@@ -146,12 +147,12 @@ class Engine:
         self._shape_of = None  # the frame's instance id -> the load-time one (None: the same)
         self._loaded_scene = loaded.scene  # object poses at load time, for set_objects
         self._object_params = None  # mi.traverse(scene), made by the first set_objects
-        # shape id -> (vertices, normals) of a mesh at its load-time pose (an asset's world-space part: in the asset frame)
         self._ghost_pass = None
         self._pixels = {}  # (kind, file, encoding) -> the TensorXf a load makes of an image (set_objects, set_lights)
         self._own_params = {}  # instance id -> per own BSDF, (field -> its key in the scene's mi.traverse, the BSDF's mi.traverse)
         self._param_owners = None  # (id of the object holding a parameter, its name) -> its key in the scene's mi.traverse
         self._own_values = {}  # instance id -> field -> the value set_asset_materials gave it last
+        self._world_shapes = None  # instance id -> its asset's world-space parts (mi.Shape), found once (_world_parts)
 
     # ------------------------------------------------------------ loading
     def _instance_table(self):
@@ -264,8 +265,8 @@ class Engine:
                 params[f"{key}.to_world"] = mi.AffineTransform4f(matrix)
             elif obj.shape != "asset":
                 self._pose_mesh(params, key, relative)
-            for ekey in self._world_parts(iid):  # an asset's emissive parts, an own-material asset's parts: world-space meshes
-                self._pose_mesh(params, ekey, matrix)  # from the asset frame (build_dict), not a parked speck's float32 vertices
+            for part in self._world_parts(iid):  # an asset's emissive parts, an own-material asset's parts: world-space meshes
+                self._pose_mesh(params, part.id(), matrix)  # from the asset frame (build_dict), not a parked speck's float32 vertices
             if obj.shape == "asset":
                 continue
             if obj.emitter is not None:
@@ -463,11 +464,22 @@ class Engine:
             params[f"light{index}.intensity.value"] = mi.Color3f(*[float(c) for c in rgb])
         params.update()
 
-    def _world_parts(self, iid: int) -> list[str]:
-        """Shape ids of an asset's world-space parts: emissive, or all of an own-material asset's (:mod:`render.engine.asset_builder`)."""
-        from .asset_builder import world_part_instance
+    def _world_parts(self, iid: int) -> list:
+        """An asset's world-space parts (``mi.Shape``): emissive, or all of an own-material asset's (:mod:`render.engine.asset_builder`).
 
-        return [s.id() for s in self.scene.shapes() if world_part_instance(s.id()) == iid]
+        Found in one pass over the scene's shapes, the first time: a loaded
+        scene's shapes never change, and every frame's ``set_objects`` asks
+        for every object's.
+        """
+        if self._world_shapes is None:
+            from .asset_builder import world_part_instance
+
+            self._world_shapes = {}
+            for shape in self.scene.shapes():
+                owner = world_part_instance(shape.id())
+                if owner:
+                    self._world_shapes.setdefault(owner, []).append(shape)
+        return self._world_shapes.get(iid, [])
 
     def _pose_mesh(self, params, key, relative):
         """Set a mesh's vertices (and normals) to ``relative`` (4x4) applied to those ``_mesh_at_load`` holds.
@@ -755,14 +767,13 @@ class Engine:
 
     def object_bounds(self, instance_id: int) -> tuple[np.ndarray, np.ndarray]:
         """World-space axis-aligned bounds ``(lo, hi)`` (m, (3,) each) of an object as this frame poses it."""
-        from .asset_builder import world_part_instance
         from .scene_builder import shape_key
 
         iid = self._load_id(instance_id)
         key = shape_key(iid)
         shape = next((s for s in self.scene.shapes() if s.id() == key), None)
         # an own-material asset has no shape of that id: its world-space parts' bounds
-        boxes = [shape.bbox()] if shape is not None else [s.bbox() for s in self.scene.shapes() if world_part_instance(s.id()) == iid]
+        boxes = [shape.bbox()] if shape is not None else [s.bbox() for s in self._world_parts(iid)]
         if not boxes:
             raise EngineError(f"no shape for instance id {instance_id}")
         return np.min([np.array(b.min, float) for b in boxes], axis=0), np.max([np.array(b.max, float) for b in boxes], axis=0)

@@ -385,7 +385,8 @@ class _World:
         with tempfile.TemporaryDirectory(prefix="render-bullet-") as folder:  # PyBullet reads compound shapes from files only
             self.uids = {i: _add_body(pb, self.client, b, pose, shapes, Path(folder))
                          for i, (b, pose) in enumerate(zip(bodies, poses)) if i not in fallen}
-        self.floor = float(support.mesh.vertices[:, 1].min()) - np.array([b.radius() for b in bodies])
+        self.radii_m = np.array([b.radius() for b in bodies])
+        self.floor = float(support.mesh.vertices[:, 1].min()) - self.radii_m
 
     def step(self) -> None:
         self.pb.stepSimulation(physicsClientId=self.client)
@@ -546,10 +547,9 @@ def _restart_check(world: _World, points: list[np.ndarray], before: list[np.ndar
     check_s = check_steps * time_step_s
     end = step + check_steps
     start = world.state()
-    radii_m = np.array([b.radius() for b in world.bodies])
     while step < end:
         step = _advance(world, step, min(check_every, end - step), record_every, time_step_s, trajectory)
-        if step < end and _surely_still(start, world, radii_m, rest_speed_mps * check_s, rest_angular_speed_dps * check_s):
+        if step < end and _surely_still(start, world, rest_speed_mps * check_s, rest_angular_speed_dps * check_s):
             continue
         moved_m, turned_deg = _moves(points, before, world)
         lin, ang = moved_m / check_s, turned_deg / check_s
@@ -558,7 +558,7 @@ def _restart_check(world: _World, points: list[np.ndarray], before: list[np.ndar
     return True, step, lin, ang
 
 
-def _surely_still(start, world: _World, radii_m: np.ndarray, limit_m: float, limit_deg: float) -> bool:
+def _surely_still(start, world: _World, limit_m: float, limit_deg: float) -> bool:
     """Whether no body can have moved a point ``limit_m`` or turned ``limit_deg`` since the state ``start``, by a bound from the centres and quaternions alone.
 
     A point ``r`` from the centre moves at most the centre's displacement
@@ -569,7 +569,7 @@ def _surely_still(start, world: _World, radii_m: np.ndarray, limit_m: float, lim
         return False
     c, q = world.state()
     angle = 2 * np.arccos(np.clip(np.abs(np.einsum("ij,ij->i", q, start[1])), 0.0, 1.0))
-    bound_m = np.linalg.norm(c - start[0], axis=1) + 2 * np.sin(angle / 2) * radii_m
+    bound_m = np.linalg.norm(c - start[0], axis=1) + 2 * np.sin(angle / 2) * world.radii_m
     return bool((bound_m < limit_m).all() and (np.degrees(angle) < limit_deg).all())
 
 
